@@ -1,0 +1,125 @@
+"""The robot's parameters (DESIGN §5) as frozen pydantic models loaded from YAML.
+
+Unknown keys are errors, so a typo in a mission's ``robot:`` override is reported, not ignored.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import yaml
+from pydantic import BaseModel, ConfigDict, Field
+
+DEFAULT_ROBOT_FILE = Path(__file__).with_name("robot.yaml")
+GRAVITY = 9.80665  # m/s²
+
+
+class _Frozen(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class FlightUnitParams(_Frozen):
+    mass: float = Field(gt=0)
+    size: tuple[float, float, float]
+    l: float = Field(gt=0, description="m, lateral offset of rotors 1, 2")
+    d_f: float = Field(gt=0, description="m, front rotors ahead of the CoG")
+    d_r: float = Field(gt=0, description="m, rear rotor behind the CoG")
+    h: float = Field(description="m, rotor plane above the CoG")
+    rotor_mass: float = Field(ge=0)
+    thrust_min: float = Field(ge=0)
+    thrust_max: float = Field(gt=0)
+    thrust_time_constant: float = Field(ge=0)
+    reaction_torque_ratio: float
+    rotor_spin: tuple[int, int, int]
+    servo_torque: float = Field(gt=0)
+    servo_speed: float = Field(gt=0)
+    alpha_min: float
+    alpha_max: float
+
+    def rotor_positions(self) -> np.ndarray:
+        """(3, 3) m, rotor centres in the CoG frame (paper eq. 2)."""
+        return np.array(
+            [[self.d_f, self.l, self.h], [self.d_f, -self.l, self.h], [-self.d_r, 0.0, self.h]]
+        )
+
+
+class HumanoidParams(_Frozen):
+    mass: float = Field(gt=0)
+    size: tuple[float, float, float]
+    leg_joint_torque: float = Field(gt=0)
+    arm_joint_torque: float = Field(gt=0)
+    joint_speed: float = Field(gt=0)
+    heel_height: float = Field(gt=0)
+
+
+class ClutchParams(_Frozen):
+    angle_air: float
+    angle_leg: float
+    angle_wheel: float
+    torque: float = Field(gt=0)
+
+    def angle(self, mode: str) -> float:
+        """rad, the clutch angle used in locomotion mode ``mode`` ('air', 'leg', 'wheel')."""
+        return float(getattr(self, f"angle_{mode}"))
+
+
+class ControlParams(_Frozen):
+    rate: float = Field(gt=0)
+    alpha_stable: float = Field(gt=0, lt=1)
+    beta_stable: float = Field(gt=0, lt=1)
+
+    @property
+    def dt(self) -> float:
+        return 1.0 / self.rate
+
+
+class SensingParams(_Frozen):
+    position_noise: float = Field(ge=0)
+    attitude_noise: float = Field(ge=0)
+    gyro_noise: float = Field(ge=0)
+    gyro_bias: float = Field(ge=0)
+    force_noise: float = Field(ge=0)
+
+
+class RobotParams(_Frozen):
+    flight_unit: FlightUnitParams
+    humanoid: HumanoidParams
+    clutch: ClutchParams
+    control: ControlParams
+    sensing: SensingParams
+    payload_mass: float = Field(ge=0, default=0.0)
+
+    @property
+    def mass(self) -> float:
+        """kg, whole robot including payload."""
+        return self.flight_unit.mass + self.humanoid.mass + self.payload_mass
+
+    @property
+    def weight(self) -> float:
+        """N."""
+        return self.mass * GRAVITY
+
+    def with_overrides(self, overrides: dict[str, Any]) -> RobotParams:
+        """A copy with ``overrides`` (nested dict, same keys as the YAML) applied and re-validated."""
+        return RobotParams.model_validate(_deep_merge(self.model_dump(), overrides))
+
+
+def _deep_merge(base: dict[str, Any], new: dict[str, Any]) -> dict[str, Any]:
+    out = dict(base)
+    for key, value in new.items():
+        if isinstance(value, dict) and isinstance(out.get(key), dict):
+            out[key] = _deep_merge(out[key], value)
+        else:
+            out[key] = value
+    return out
+
+
+def load_robot_params(path: str | Path | None = None, overrides: dict[str, Any] | None = None) -> RobotParams:
+    """Load the robot parameters from ``path`` (default: the packaged ``robot.yaml``)."""
+    with open(path or DEFAULT_ROBOT_FILE, encoding="utf-8") as f:
+        data = yaml.safe_load(f)
+    params = RobotParams.model_validate(data)
+    return params.with_overrides(overrides) if overrides else params
+
