@@ -14,10 +14,10 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
-
+from aerohumanoid.control.model import RobotModel
 from aerohumanoid.control.params import RobotParams
 from aerohumanoid.control.types import FlightSetpoint, Mode, RobotState
+from pydantic import BaseModel, ConfigDict
 
 
 class Outcome(str, enum.Enum):
@@ -37,6 +37,10 @@ class Robot(Protocol):
     """The robot as behaviours see it (DESIGN §1)."""
 
     params: RobotParams
+    model: RobotModel
+    """The kinematic model built from ``params`` (postures, forward kinematics)."""
+    setpoint: FlightSetpoint
+    """The flight setpoint last given (FlightMode.OFF at start)."""
 
     def state(self) -> RobotState:
         """The sensed state now."""

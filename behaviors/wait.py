@@ -2,9 +2,8 @@
 
 from __future__ import annotations
 
-from pydantic import Field
-
 from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
+from pydantic import Field
 
 
 class WaitArgs(Args):

@@ -77,7 +77,10 @@ class ControlParams(_Frozen):
 
 class SensingParams(_Frozen):
     position_noise: float = Field(ge=0)
+    position_bias: float = Field(ge=0)
+    velocity_filter: float = Field(gt=0, le=1)
     attitude_noise: float = Field(ge=0)
+    attitude_bias: float = Field(ge=0)
     gyro_noise: float = Field(ge=0)
     gyro_bias: float = Field(ge=0)
     force_noise: float = Field(ge=0)

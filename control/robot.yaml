@@ -41,8 +41,13 @@ control:
   alpha_stable: 0.4           # × g, leg mode clamp (paper IV-B)
   beta_stable: 0.75           # × g, wheel mode clamp (paper IV-B)
 sensing:
-  position_noise: 0.002       # m, 1σ motion capture ("a few mm")
-  attitude_noise: 0.003       # rad, 1σ IMU attitude estimate (assumed)
+  # Motion capture: "an error margin less than a few millimeters" (paper IV-A) is read as a constant
+  # per-run calibration offset of 2 mm (1σ per axis) plus 0.5 mm of frame-to-frame jitter.
+  position_noise: 0.0005      # m, 1σ white, each 100 Hz sample
+  position_bias: 0.002        # m, 1σ constant offset per run
+  velocity_filter: 0.3        # first-order low-pass gain on differentiated mocap positions (≈6 Hz)
+  attitude_noise: 0.002       # rad, 1σ white, IMU attitude estimate (assumed)
+  attitude_bias: 0.003        # rad, 1σ constant estimate offset per run (assumed)
   gyro_noise: 0.01            # rad/s, 1σ (assumed)
   gyro_bias: 0.003            # rad/s, 1σ of a constant per-run bias (assumed)
   force_noise: 0.05           # N, 1σ heel force sensor (assumed)

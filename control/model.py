@@ -1,0 +1,381 @@
+"""Kinematic and mass model of the flying humanoid, built from the robot parameters.
+
+Pure numpy: the simulation (``worlds/``) builds its PyBullet body from this model, and the
+controllers and design tools use its forward kinematics, so both see the same robot.
+
+Tree (base first): the flight unit is the base; its frame is the **CoG frame** of paper II-A (origin
+at the whole robot's CoG in the nominal air posture, x forward, z up). Three vectoring servos carry
+the rotors at (d_f, ±l, h) and (−d_r, 0, h). The clutch, a pitch joint on the flight unit, carries
+the humanoid's torso: clutch angle = torso pitch − flight-unit pitch (paper eq. 13). The torso
+carries the 2-DoF neck and head (stereo camera), two 5-DoF arms with a gripper each, and two 4-DoF
+legs (hip roll, hip pitch, knee, ankle pitch) whose feet carry two passive wheels at the heel, of a
+radius equal to the heel's height over the sole.
+
+Sign conventions: pitch joints turn about +y, so a positive angle tips a link's −z end backward
+(knees bend forward with positive angles, a positive hip pitch swings the leg backward).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Literal
+
+import numpy as np
+from aerohumanoid.control.params import RobotParams
+
+JointType = Literal["revolute", "prismatic", "continuous", "fixed"]
+Group = Literal["servo", "clutch", "neck", "arm", "gripper", "leg", "wheel", "none"]
+
+
+@dataclass(frozen=True)
+class Shape:
+    """A box (size = full extents, m) or cylinder (size = (radius, length), axis along the link's y)."""
+
+    kind: Literal["box", "cylinder", "sphere"]
+    size: tuple[float, ...]
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    color: tuple[float, float, float, float] = (0.6, 0.6, 0.65, 1.0)
+    collide: bool = True
+
+
+@dataclass(frozen=True)
+class Link:
+    """One rigid body and the joint that connects it to its parent."""
+
+    name: str
+    parent: str | None
+    joint: JointType
+    axis: tuple[float, float, float]
+    origin: tuple[float, float, float]
+    """m, joint (= link frame) position in the parent's link frame; link axes are parallel to the
+    parent's at zero joint angle."""
+    mass: float
+    com: tuple[float, float, float]
+    """m, centre of mass in the link frame."""
+    inertia: tuple[float, float, float]
+    """kg·m², principal moments about the COM, along the link axes."""
+    shapes: tuple[Shape, ...] = ()
+    group: Group = "none"
+    limits: tuple[float, float] = (-math.pi, math.pi)
+    max_torque: float = 0.0
+    """N·m (N for prismatic) the actuator can give; 0 for a passive joint."""
+    max_speed: float = 0.0
+    """rad/s (m/s)."""
+
+
+def _box_inertia(m: float, x: float, y: float, z: float) -> tuple[float, float, float]:
+    return (m * (y * y + z * z) / 12, m * (x * x + z * z) / 12, m * (x * x + y * y) / 12)
+
+
+def _cyl_inertia_y(m: float, r: float, length: float) -> tuple[float, float, float]:
+    side = m * (3 * r * r + length * length) / 12
+    return (side, m * r * r / 2, side)
+
+
+@dataclass(frozen=True)
+class HumanoidGeometry:
+    """Dimensions of the humanoid (m), chosen within KHR-W's 170 × 160 × 350 mm (paper Table II)."""
+
+    torso: tuple[float, float, float] = (0.08, 0.12, 0.12)
+    hip_y: float = 0.032
+    thigh: float = 0.065
+    shin: float = 0.065
+    ankle_height: float = 0.025
+    """ankle joint above the sole."""
+    foot: tuple[float, float, float] = (0.09, 0.05, 0.008)
+    foot_forward: float = 0.012
+    """foot centre ahead of the ankle."""
+    wheel_y: float = 0.016
+    """each heel wheel's lateral offset from the foot's centre line."""
+    shoulder: tuple[float, float] = (0.075, 0.11)
+    """(y, z) of the shoulder joints in the torso frame."""
+    upper_arm: float = 0.06
+    forearm: float = 0.06
+    hand: float = 0.035
+    neck_z: float = 0.125
+    head: tuple[float, float, float] = (0.05, 0.06, 0.05)
+    clutch_on_torso: tuple[float, float, float] = (-0.055, 0.0, 0.10)
+    """clutch pivot on the torso's back, torso frame."""
+    camera_baseline: float = 0.06
+    camera_on_head: tuple[float, float, float] = (0.026, 0.0, 0.03)
+    """midpoint of the stereo pair in the head frame (looking along head +x)."""
+
+
+# Mass budget of the humanoid (kg); the torso takes what remains of the 1.691 kg.
+_MASSES = {
+    "neck": 0.03, "head": 0.10,
+    "shoulder": 0.03, "upper_arm": 0.04, "elbow": 0.02, "forearm": 0.04, "hand": 0.03, "finger": 0.01,
+    "hip": 0.03, "thigh": 0.09, "shin": 0.09, "foot": 0.075, "wheel": 0.01,
+}
+
+
+@dataclass
+class RobotModel:
+    """The whole robot: links in tree order (parents before children), base first."""
+
+    params: RobotParams
+    geometry: HumanoidGeometry
+    links: list[Link]
+    postures: dict[str, dict[str, float]] = field(default_factory=dict)
+    """Named joint postures (rad): 'air', 'leg', 'wheel'."""
+
+    def __post_init__(self) -> None:
+        self.index = {lk.name: i for i, lk in enumerate(self.links)}
+        self.joints = [lk for lk in self.links[1:] if lk.joint != "fixed"]
+
+    @property
+    def base(self) -> Link:
+        return self.links[0]
+
+    @property
+    def mass(self) -> float:
+        return sum(lk.mass for lk in self.links)
+
+    def joint_names(self, group: Group | None = None) -> list[str]:
+        return [j.name for j in self.joints if group is None or j.group == group]
+
+    def joint_targets(self, posture: str) -> dict[str, float]:
+        """rad, the humanoid's servo targets of a named posture (without the clutch)."""
+        servos = {"neck", "arm", "leg", "gripper"}
+        return {k: v for k, v in self.postures[posture].items() if self.links[self.index[k]].group in servos}
+
+    def link_transforms(self, q: dict[str, float], base: np.ndarray | None = None) -> list[np.ndarray]:
+        """(4, 4) pose of every link frame, in the frame ``base`` (4, 4) is given in (default: base frame).
+
+        Joints missing from ``q`` are at 0.
+        """
+        out: list[np.ndarray] = [np.eye(4) if base is None else np.asarray(base, float)]
+        for lk in self.links[1:]:
+            parent = out[self.index[lk.parent]] if lk.parent else out[0]
+            local = np.eye(4)
+            local[:3, 3] = lk.origin
+            angle = q.get(lk.name, 0.0)
+            if lk.joint in ("revolute", "continuous") and angle:
+                local[:3, :3] = rotation(lk.axis, angle)
+            elif lk.joint == "prismatic" and angle:
+                local[:3, 3] += np.asarray(lk.axis) * angle
+            out.append(parent @ local)
+        return out
+
+    def cog(self, q: dict[str, float], base: np.ndarray | None = None, links: set[str] | None = None) -> np.ndarray:
+        """(3,) m, centre of mass of all links (or of ``links``) in the frame of ``base``."""
+        total, acc = 0.0, np.zeros(3)
+        for lk, T in zip(self.links, self.link_transforms(q, base), strict=True):
+            if links is not None and lk.name not in links:
+                continue
+            acc += lk.mass * (T[:3, :3] @ np.asarray(lk.com) + T[:3, 3])
+            total += lk.mass
+        return acc / total
+
+    def humanoid_links(self) -> set[str]:
+        """Names of the links below (and including) the torso."""
+        names = {"torso"}
+        for lk in self.links:
+            if lk.parent in names:
+                names.add(lk.name)
+        return names
+
+    def inertia_about_cog(self, q: dict[str, float]) -> np.ndarray:
+        """(3, 3) kg·m², whole-robot inertia about its CoG, in the base (CoG) frame."""
+        Ts = self.link_transforms(q)
+        c = self.cog(q)
+        inertia = np.zeros((3, 3))
+        for lk, T in zip(self.links, Ts, strict=True):
+            R = T[:3, :3]
+            r = R @ np.asarray(lk.com) + T[:3, 3] - c
+            inertia += R @ np.diag(lk.inertia) @ R.T + lk.mass * (r @ r * np.eye(3) - np.outer(r, r))
+        return inertia
+
+    def sole_corners(self, q: dict[str, float], base: np.ndarray | None = None) -> np.ndarray:
+        """(8, 3) m, the four sole corners of the left then the right foot."""
+        g = self.geometry
+        Ts = self.link_transforms(q, base)
+        pts = []
+        for side in ("l", "r"):
+            T = Ts[self.index[f"{side}_foot"]]
+            for dx in (-g.foot[0] / 2, g.foot[0] / 2):
+                for dy in (-g.foot[1] / 2, g.foot[1] / 2):
+                    p = np.array([g.foot_forward + dx, dy, -g.ankle_height, 1.0])
+                    pts.append((T @ p)[:3])
+        return np.array(pts)
+
+    def wheel_contacts(self, q: dict[str, float], base: np.ndarray | None = None) -> np.ndarray:
+        """(4, 3) m, lowest points of the four heel wheels (their ground contacts when level)."""
+        Ts = self.link_transforms(q, base)
+        r = self.params.humanoid.heel_height
+        out = []
+        for name in ("l_wheel_in", "l_wheel_out", "r_wheel_in", "r_wheel_out"):
+            T = Ts[self.index[name]]
+            out.append(T[:3, 3] - np.array([0.0, 0.0, r]))
+        return np.array(out)
+
+
+def rotation(axis: tuple[float, float, float] | np.ndarray, angle: float) -> np.ndarray:
+    """(3, 3) rotation by ``angle`` rad about unit ``axis``."""
+    x, y, z = axis
+    c, s = math.cos(angle), math.sin(angle)
+    C = 1.0 - c
+    return np.array([
+        [c + x * x * C, x * y * C - z * s, x * z * C + y * s],
+        [y * x * C + z * s, c + y * y * C, y * z * C - x * s],
+        [z * x * C - y * s, z * y * C + x * s, c + z * z * C],
+    ])
+
+
+def rot_y(angle: float) -> np.ndarray:
+    return rotation((0.0, 1.0, 0.0), angle)
+
+
+def _humanoid_links(p: RobotParams, g: HumanoidGeometry, clutch_origin: tuple[float, float, float]) -> list[Link]:
+    hp = p.humanoid
+    m = _MASSES
+    arm_torque, leg_torque, speed = hp.arm_joint_torque, hp.leg_joint_torque, hp.joint_speed
+    r_wheel = hp.heel_height
+    limb_mass = 2 * (m["shoulder"] + m["upper_arm"] + m["elbow"] + m["forearm"] + m["hand"] + m["finger"]) + 2 * (
+        m["hip"] + m["thigh"] + m["shin"] + m["foot"] + 2 * m["wheel"]
+    )
+    torso_mass = hp.mass - limb_mass - m["neck"] - m["head"]
+    tx, ty, tz = g.torso
+    # the torso's link frame is the clutch pivot on its back; o is the pelvis centre from there
+    o = -np.asarray(g.clutch_on_torso)
+
+    def at(x: float, y: float, z: float) -> tuple[float, float, float]:
+        return (float(o[0] + x), float(o[1] + y), float(o[2] + z))
+
+    skin = (0.85, 0.85, 0.88, 1.0)
+    dark = (0.25, 0.25, 0.3, 1.0)
+    links = [
+        Link("torso", "flight_unit", "revolute", (0, 1, 0), clutch_origin, torso_mass, at(0.0, 0.0, tz / 2),
+             _box_inertia(torso_mass, tx, ty, tz), (Shape("box", g.torso, at(0, 0, tz / 2), skin),),
+             "clutch", (-math.pi / 2, math.pi / 2), p.clutch.torque, 2.0),
+        Link("neck", "torso", "revolute", (0, 0, 1), at(0.0, 0.0, g.neck_z), m["neck"], (0, 0, 0.007),
+             _box_inertia(m["neck"], 0.02, 0.02, 0.015), (), "neck", (-1.5, 1.5), arm_torque, speed),
+        Link("head", "neck", "revolute", (0, 1, 0), (0.0, 0.0, 0.015), m["head"], (0, 0, g.head[2] / 2),
+             _box_inertia(m["head"], *g.head), (Shape("box", g.head, (0, 0, g.head[2] / 2), dark),),
+             "neck", (-1.0, 1.0), arm_torque, speed),
+    ]
+    for side, s in (("l", 1.0), ("r", -1.0)):
+        ua, fa = g.upper_arm, g.forearm
+        links += [
+            Link(f"{side}_shoulder", "torso", "revolute", (0, 1, 0), at(0.0, s * g.shoulder[0], g.shoulder[1]),
+                 m["shoulder"], (0, s * 0.01, 0), _box_inertia(m["shoulder"], 0.02, 0.02, 0.02), (),
+                 "arm", (-math.pi, math.pi), arm_torque, speed),
+            Link(f"{side}_upper_arm", f"{side}_shoulder", "revolute", (1, 0, 0), (0.0, s * 0.02, 0.0),
+                 m["upper_arm"], (0, 0, -ua / 2), _box_inertia(m["upper_arm"], 0.025, 0.025, ua),
+                 (Shape("box", (0.025, 0.025, ua), (0, 0, -ua / 2), skin),),
+                 "arm", (-1.6, 1.6), arm_torque, speed),
+            Link(f"{side}_elbow", f"{side}_upper_arm", "revolute", (0, 0, 1), (0.0, 0.0, -ua), m["elbow"],
+                 (0, 0, -0.005), _box_inertia(m["elbow"], 0.02, 0.02, 0.01), (), "arm", (-1.6, 1.6), arm_torque, speed),
+            Link(f"{side}_forearm", f"{side}_elbow", "revolute", (0, 1, 0), (0.0, 0.0, -0.01), m["forearm"],
+                 (0, 0, -fa / 2), _box_inertia(m["forearm"], 0.025, 0.025, fa),
+                 (Shape("box", (0.025, 0.025, fa), (0, 0, -fa / 2), skin),), "arm", (-2.4, 0.2), arm_torque, speed),
+            Link(f"{side}_hand", f"{side}_forearm", "revolute", (0, 1, 0), (0.0, 0.0, -fa), m["hand"],
+                 (0, 0, -g.hand / 2), _box_inertia(m["hand"], 0.03, 0.012, g.hand),
+                 (Shape("box", (0.03, 0.012, g.hand), (0, 0, -g.hand / 2), dark),),
+                 "arm", (-1.6, 1.6), arm_torque, speed),
+            Link(f"{side}_finger", f"{side}_hand", "prismatic", (0, -s, 0), (0.0, -s * 0.008, -g.hand * 0.6),
+                 m["finger"], (0, 0, -0.01), _box_inertia(m["finger"], 0.02, 0.006, 0.02),
+                 (Shape("box", (0.02, 0.006, 0.02), (0, 0, -0.01), dark),), "gripper", (0.0, 0.02), 5.0, 0.1),
+        ]
+        fx, fy, fz = g.foot
+        links += [
+            Link(f"{side}_hip", "torso", "revolute", (1, 0, 0), at(0.0, s * g.hip_y, 0.0), m["hip"], (0, 0, -0.01),
+                 _box_inertia(m["hip"], 0.03, 0.03, 0.02), (), "leg", (-0.8, 0.8), leg_torque, speed),
+            Link(f"{side}_thigh", f"{side}_hip", "revolute", (0, 1, 0), (0.0, 0.0, -0.005), m["thigh"],
+                 (0, 0, -g.thigh / 2), _box_inertia(m["thigh"], 0.03, 0.035, g.thigh),
+                 (Shape("box", (0.03, 0.035, g.thigh), (0, 0, -g.thigh / 2), skin),),
+                 "leg", (-2.0, 1.0), leg_torque, speed),
+            Link(f"{side}_shin", f"{side}_thigh", "revolute", (0, 1, 0), (0.0, 0.0, -g.thigh), m["shin"],
+                 (0, 0, -g.shin / 2), _box_inertia(m["shin"], 0.03, 0.035, g.shin),
+                 (Shape("box", (0.03, 0.035, g.shin), (0, 0, -g.shin / 2), skin),),
+                 "leg", (0.0, 2.4), leg_torque, speed),
+            Link(f"{side}_foot", f"{side}_shin", "revolute", (0, 1, 0), (0.0, 0.0, -g.shin), m["foot"],
+                 (g.foot_forward, 0, -g.ankle_height + fz), _box_inertia(m["foot"], fx, fy, fz),
+                 (Shape("box", g.foot, (g.foot_forward, 0, -g.ankle_height + fz / 2), dark),),
+                 "leg", (-1.2, 1.2), leg_torque, speed),
+        ]
+        heel_x = g.foot_forward - fx / 2
+        for wname, wy in (("in", -s * g.wheel_y), ("out", s * g.wheel_y)):
+            links.append(
+                Link(f"{side}_wheel_{wname}", f"{side}_foot", "continuous", (0, 1, 0),
+                     (heel_x, wy, -g.ankle_height + r_wheel), m["wheel"], (0, 0, 0),
+                     _cyl_inertia_y(m["wheel"], r_wheel, 0.008),
+                     (Shape("cylinder", (r_wheel, 0.008), (0, 0, 0), (0.1, 0.1, 0.1, 1.0)),), "wheel",
+                     (-math.inf, math.inf), 0.0, 0.0)
+            )
+    return links
+
+
+def _flight_unit_links(p: RobotParams) -> list[Link]:
+    fu = p.flight_unit
+    base_mass = fu.mass - 3 * fu.rotor_mass + p.payload_mass
+    span = (fu.d_f + fu.d_r, 2 * fu.l, 0.05)
+    frame = (0.2, 0.3, 0.05)
+    links = [
+        Link("flight_unit", None, "fixed", (0, 0, 1), (0, 0, 0), base_mass, (0.0, 0.0, fu.h),
+             _box_inertia(base_mass, *span),
+             (Shape("box", frame, (0.0, 0.0, fu.h), (0.15, 0.15, 0.18, 1.0)),
+              Shape("box", (fu.d_f + fu.d_r, 0.03, 0.03), ((fu.d_f - fu.d_r) / 2, 0.0, fu.h), (0.1, 0.1, 0.1, 1.0)),
+              Shape("box", (0.03, 2 * fu.l, 0.03), (fu.d_f, 0.0, fu.h), (0.1, 0.1, 0.1, 1.0)))),
+    ]
+    axes = ((0, 1, 0), (0, 1, 0), (-1, 0, 0))  # rotor 3 about −x, so +α tilts its thrust toward +y
+    for i, (pos, axis) in enumerate(zip(fu.rotor_positions(), axes, strict=True), start=1):
+        links.append(
+            Link(f"rotor_{i}", "flight_unit", "revolute", axis, tuple(pos), fu.rotor_mass, (0, 0, 0),
+                 _cyl_inertia_y(fu.rotor_mass, 0.04, 0.06),
+                 (Shape("cylinder", (0.042, 0.06), (0, 0, 0), (0.8, 0.3, 0.1, 1.0)),),
+                 "servo", (fu.alpha_min, fu.alpha_max), fu.servo_torque, fu.servo_speed)
+        )
+    return links
+
+
+def _posture(theta_clutch: float, g: HumanoidGeometry, knee: float, lean: float) -> dict[str, float]:
+    """Joint angles with the torso pitched ``theta_clutch`` from a level flight unit, feet flat.
+
+    ``knee`` bends the knees; ``lean`` (rad) tilts the legs forward about the ankles, which moves
+    the feet backward under the CoG.
+    """
+    hip = -theta_clutch - knee / 2 + lean
+    ankle = -(theta_clutch + hip + knee)
+    q = {}
+    for side in ("l", "r"):
+        q.update({f"{side}_thigh": hip, f"{side}_shin": knee, f"{side}_foot": ankle, f"{side}_hip": 0.0})
+        # arms hang along the body, forearms slightly forward: a pose for flight and standing
+        q.update({f"{side}_shoulder": -0.3, f"{side}_forearm": -0.6})
+    q["torso"] = theta_clutch
+    q["head"] = -theta_clutch  # keep the camera level
+    return q
+
+
+def build_model(params: RobotParams, geometry: HumanoidGeometry | None = None) -> RobotModel:
+    """The model, with the clutch pivot placed so that the whole robot's CoG is the CoG frame's origin
+    in the air posture, and that posture's feet centred under it (so the robot stands)."""
+    g = geometry or HumanoidGeometry()
+    theta = params.clutch.angle_air
+    payload = params.payload_mass
+    params = params.with_overrides({"payload_mass": 0.0})  # the mount is designed without payload
+    fu_links = _flight_unit_links(params)
+    fu_mass = sum(lk.mass for lk in fu_links)
+    fu_cog = sum((lk.mass * (np.asarray(lk.origin) + lk.com) for lk in fu_links), np.zeros(3)) / fu_mass
+    knee, lean = 0.35, 0.0
+    clutch = np.array([-0.08, 0.0, -0.05])
+    model = RobotModel(params, g, fu_links + _humanoid_links(params, g, tuple(clutch)))
+    hum = model.humanoid_links()
+    hum_mass = sum(model.links[model.index[n]].mass for n in hum)
+    for _ in range(30):
+        q = _posture(theta, g, knee, lean)
+        model = RobotModel(params, g, fu_links + _humanoid_links(params, g, tuple(clutch)))
+        # where the humanoid's CoG must be (base frame) for the total CoG to sit at the origin
+        want = -fu_mass * fu_cog / hum_mass
+        have = model.cog(q, links=hum)
+        clutch = clutch + (want - have)
+        model = RobotModel(params, g, fu_links + _humanoid_links(params, g, tuple(clutch)))
+        feet = model.sole_corners(q).mean(axis=0)
+        # lean the legs so the feet's centre lies under the CoG (x); the legs are ~0.15 m long
+        lean += math.atan2(feet[0], 0.15) * 0.8
+    if payload:
+        params = params.with_overrides({"payload_mass": payload})
+        model = RobotModel(params, g, _flight_unit_links(params) + _humanoid_links(params, g, tuple(clutch)))
+    model.postures = {"air": q, "leg": dict(q)}
+    return model

@@ -1,0 +1,116 @@
+"""Build the robot's PyBullet multibody from :class:`aerohumanoid.control.model.RobotModel`."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import pybullet as p
+from aerohumanoid.control.model import Link, RobotModel, Shape
+
+_JOINT_TYPES = {
+    "revolute": p.JOINT_REVOLUTE,
+    "continuous": p.JOINT_REVOLUTE,
+    "prismatic": p.JOINT_PRISMATIC,
+    "fixed": p.JOINT_FIXED,
+}
+_CYL_ALONG_Y = p.getQuaternionFromEuler([math.pi / 2, 0.0, 0.0])
+
+
+@dataclass
+class Body:
+    """A built robot: its PyBullet id and the joint/link index of every model link (base = −1)."""
+
+    client: int
+    id: int
+    model: RobotModel
+    link_index: dict[str, int]
+    """model link name → PyBullet link index (the base is −1)."""
+    base_com_offset: np.ndarray
+    """(3,) m, base COM in the base (CoG) frame: getBasePositionAndOrientation returns this point."""
+
+
+def _shape_ids(client: int, shapes: tuple[Shape, ...], visual: bool) -> tuple[int, int]:
+    """(collision id, visual id) of a link's shapes (−1 where none)."""
+    if not shapes:
+        return -1, -1
+    coll = [s for s in shapes if s.collide]
+    kinds = {"box": p.GEOM_BOX, "cylinder": p.GEOM_CYLINDER, "sphere": p.GEOM_SPHERE}
+
+    def args(s: Shape) -> dict[str, object]:
+        if s.kind == "box":
+            return {"halfExtents": [v / 2 for v in s.size]}
+        if s.kind == "cylinder":
+            return {"radius": s.size[0], "height": s.size[1]}
+        return {"radius": s.size[0]}
+
+    def orient(s: Shape) -> tuple[float, ...]:
+        return _CYL_ALONG_Y if s.kind == "cylinder" else (0.0, 0.0, 0.0, 1.0)
+
+    cid = -1
+    if coll:
+        cid = p.createCollisionShapeArray(
+            shapeTypes=[kinds[s.kind] for s in coll],
+            halfExtents=[[v / 2 for v in s.size] if s.kind == "box" else [0, 0, 0] for s in coll],
+            radii=[s.size[0] if s.kind != "box" else 0.0 for s in coll],
+            lengths=[s.size[1] if s.kind == "cylinder" else 0.0 for s in coll],
+            collisionFramePositions=[list(s.offset) for s in coll],
+            collisionFrameOrientations=[list(orient(s)) for s in coll],
+            physicsClientId=client,
+        ) if len(coll) > 1 else p.createCollisionShape(
+            kinds[coll[0].kind], collisionFramePosition=list(coll[0].offset),
+            collisionFrameOrientation=list(orient(coll[0])), physicsClientId=client, **args(coll[0]),
+        )
+    vid = -1
+    if visual:
+        vid = p.createVisualShapeArray(
+            shapeTypes=[kinds[s.kind] for s in shapes],
+            halfExtents=[[v / 2 for v in s.size] if s.kind == "box" else [0, 0, 0] for s in shapes],
+            radii=[s.size[0] if s.kind != "box" else 0.0 for s in shapes],
+            lengths=[s.size[1] if s.kind == "cylinder" else 0.0 for s in shapes],
+            rgbaColors=[list(s.color) for s in shapes],
+            visualFramePositions=[list(s.offset) for s in shapes],
+            visualFrameOrientations=[list(orient(s)) for s in shapes],
+            physicsClientId=client,
+        )
+    return cid, vid
+
+
+def build_body(client: int, model: RobotModel, position: np.ndarray, yaw: float = 0.0,
+               visual: bool = True) -> Body:
+    """Create the robot with its base (CoG) frame at ``position`` (3,) m, world frame, level, heading ``yaw``."""
+    links: list[Link] = model.links[1:]
+    base = model.base
+    bc, bv = _shape_ids(client, base.shapes, visual)
+    ids = [_shape_ids(client, lk.shapes, visual) for lk in links]
+    parent_idx = {model.base.name: 0}
+    for i, lk in enumerate(links, start=1):
+        parent_idx[lk.name] = i
+    body = p.createMultiBody(
+        baseMass=base.mass,
+        baseCollisionShapeIndex=bc,
+        baseVisualShapeIndex=bv,
+        basePosition=list(position),
+        baseOrientation=p.getQuaternionFromEuler([0.0, 0.0, yaw]),
+        baseInertialFramePosition=list(base.com),
+        linkMasses=[lk.mass for lk in links],
+        linkCollisionShapeIndices=[c for c, _ in ids],
+        linkVisualShapeIndices=[v for _, v in ids],
+        linkPositions=[list(lk.origin) for lk in links],
+        linkOrientations=[[0, 0, 0, 1]] * len(links),
+        linkInertialFramePositions=[list(lk.com) for lk in links],
+        linkInertialFrameOrientations=[[0, 0, 0, 1]] * len(links),
+        linkParentIndices=[parent_idx[lk.parent or base.name] for lk in links],
+        linkJointTypes=[_JOINT_TYPES[lk.joint] for lk in links],
+        linkJointAxis=[list(lk.axis) for lk in links],
+        physicsClientId=client,
+    )
+    # the model's inertias, not PyBullet's guesses from the collision shapes
+    p.changeDynamics(body, -1, localInertiaDiagonal=list(base.inertia), physicsClientId=client)
+    for i, lk in enumerate(links):
+        p.changeDynamics(body, i, localInertiaDiagonal=list(lk.inertia), jointLowerLimit=lk.limits[0]
+                         if math.isfinite(lk.limits[0]) else -1e9,
+                         jointUpperLimit=lk.limits[1] if math.isfinite(lk.limits[1]) else 1e9,
+                         linearDamping=0.0, angularDamping=0.0, jointDamping=0.0, physicsClientId=client)
+    return Body(client, body, model, {lk.name: i for i, lk in enumerate(links)}, np.asarray(base.com, float))

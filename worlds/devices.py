@@ -1,0 +1,98 @@
+"""Simulated actuators and sensors of the robot, each a small piece with its own limits and noise.
+
+None of them is easier than the robot in a way that flatters the controller (DESIGN §5): rotor thrust
+lags its command and saturates, rotors exert a reaction torque that the allocation ignores, joints
+are torque- and speed-limited servos, and every sensor is noisy (with a per-run bias).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+from aerohumanoid.control.params import FlightUnitParams, SensingParams
+
+
+@dataclass
+class Rotors:
+    """Three EDFs: first-order thrust lag towards a saturated command; reaction torque about each axis."""
+
+    fu: FlightUnitParams
+    thrust: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    """(3,) N, thrust each rotor produces now."""
+
+    def command(self, thrusts: np.ndarray, dt: float) -> np.ndarray:
+        """Advance the spool lag by ``dt`` s towards ``thrusts`` (3,) N; returns the thrust now."""
+        target = np.minimum(np.maximum(thrusts, self.fu.thrust_min), self.fu.thrust_max)
+        tau = self.fu.thrust_time_constant
+        a = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
+        self.thrust += a * (target - self.thrust)
+        return self.thrust
+
+    def reaction_torques(self) -> np.ndarray:
+        """(3,) N·m about each rotor's thrust axis (sign from its spin direction)."""
+        return self.fu.reaction_torque_ratio * np.asarray(self.fu.rotor_spin, float) * self.thrust
+
+
+def slew(current: np.ndarray, goal: np.ndarray, max_step: np.ndarray) -> np.ndarray:
+    """Move ``current`` towards ``goal`` by at most ``max_step`` per element (servo speed limit)."""
+    return current + np.minimum(np.maximum(goal - current, -max_step), max_step)
+
+
+@dataclass
+class Mocap:
+    """Motion capture at the control rate: constant per-run offset plus white jitter; velocity by
+    filtered differentiation, as a mocap pipeline gives it."""
+
+    sensing: SensingParams
+    rng: np.random.Generator
+    dt: float
+    bias: np.ndarray = field(init=False)
+    _last: np.ndarray | None = field(init=False, default=None)
+    _vel: np.ndarray = field(init=False, default_factory=lambda: np.zeros(3))
+
+    def __post_init__(self) -> None:
+        self.bias = self.rng.normal(0.0, self.sensing.position_bias, 3)
+
+    def measure(self, true_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(position (3,) m, velocity (3,) m/s), world frame."""
+        pos = true_position + self.bias + self.rng.normal(0.0, self.sensing.position_noise, 3)
+        if self._last is not None:
+            raw = (pos - self._last) / self.dt
+            self._vel = self._vel + self.sensing.velocity_filter * (raw - self._vel)
+        self._last = pos
+        return pos, self._vel.copy()
+
+
+@dataclass
+class Imu:
+    """Attitude estimate and gyro: per-run biases plus white noise."""
+
+    sensing: SensingParams
+    rng: np.random.Generator
+    att_bias: np.ndarray = field(init=False)
+    gyro_bias: np.ndarray = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.att_bias = self.rng.normal(0.0, self.sensing.attitude_bias, 3)
+        self.gyro_bias = self.rng.normal(0.0, self.sensing.gyro_bias, 3)
+
+    def measure(self, true_rpy: np.ndarray, true_omega_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """(rpy (3,) rad, body rate (3,) rad/s)."""
+        rpy = true_rpy + self.att_bias + self.rng.normal(0.0, self.sensing.attitude_noise, 3)
+        rpy[2] = math.atan2(math.sin(rpy[2]), math.cos(rpy[2]))
+        omega = true_omega_body + self.gyro_bias + self.rng.normal(0.0, self.sensing.gyro_noise, 3)
+        return rpy, omega
+
+
+@dataclass
+class ForceSensors:
+    """Heel force sensors, one per foot: the normal force on that foot's sole and wheels, plus noise."""
+
+    sensing: SensingParams
+    rng: np.random.Generator
+
+    def measure(self, true_forces: tuple[float, float]) -> tuple[float, float]:
+        n = self.rng.normal(0.0, self.sensing.force_noise, 2)
+        return (max(0.0, true_forces[0] + n[0]), max(0.0, true_forces[1] + n[1]))

@@ -1,0 +1,32 @@
+"""PyBullet worlds by name: the scene around the robot, and :func:`create`, the runner's backend."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import pybullet as p
+from aerohumanoid.control.params import RobotParams
+from aerohumanoid.worlds.sim import SimRobot
+from aerohumanoid.worlds.specs import check_world
+
+FLOOR_FRICTION = 0.8
+
+
+def _floor(client: int) -> int:
+    shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
+    floor = p.createMultiBody(0.0, shape, physicsClientId=client)
+    p.changeDynamics(floor, -1, lateralFriction=FLOOR_FRICTION, restitution=0.0, physicsClientId=client)
+    return floor
+
+
+def create(world: str, world_params: dict[str, Any] | None, params: RobotParams, seed: int = 0,
+           gui: bool = False) -> SimRobot:
+    """Connect to PyBullet (headless unless ``gui``), build ``world`` and the robot standing in it."""
+    check_world(world, world_params)
+    client = p.connect(p.GUI if gui else p.DIRECT)
+    p.setGravity(0.0, 0.0, -9.80665, physicsClientId=client)
+    if gui:
+        p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=client)
+        p.resetDebugVisualizerCamera(2.0, 40.0, -20.0, [0.0, 0.0, 0.5], physicsClientId=client)
+    floor = _floor(client)
+    return SimRobot(client, params, seed=seed, floor_id=floor, visual=gui)
