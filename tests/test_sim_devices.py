@@ -1,0 +1,77 @@
+"""The simulation is no easier than the robot: lag, saturation, limits and noise are really there."""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from aerohumanoid.control.params import load_robot_params
+from aerohumanoid.control.types import FlightMode, FlightSetpoint
+from aerohumanoid.worlds.devices import Imu, Mocap, Rotors
+from aerohumanoid.worlds.world import create
+
+PARAMS = load_robot_params()
+
+
+def test_rotor_thrust_lags_and_saturates() -> None:
+    rotors = Rotors(PARAMS.flight_unit)
+    tau = PARAMS.flight_unit.thrust_time_constant
+    t = 0.0
+    while t < tau - 1e-9:
+        rotors.command(np.array([30.0, 5.0, -3.0]), 0.0025)
+        t += 0.0025
+    # one time constant: 63 % of the (saturated) command, never beyond the limits
+    np.testing.assert_allclose(rotors.thrust, [18.0 * 0.632, 5.0 * 0.632, 0.0], rtol=0.02, atol=1e-9)
+    for _ in range(400):
+        rotors.command(np.array([30.0, 5.0, -3.0]), 0.0025)
+    np.testing.assert_allclose(rotors.thrust, [18.0, 5.0, 0.0], atol=1e-6)
+    np.testing.assert_allclose(rotors.reaction_torques(), 0.01 * np.array([18.0, -5.0, 0.0]), atol=1e-6)
+
+
+def test_sensors_are_noisy_and_biased() -> None:
+    rng = np.random.default_rng(0)
+    mocap = Mocap(PARAMS.sensing, rng, 0.01)
+    samples = np.array([mocap.measure(np.zeros(3))[0] for _ in range(2000)])
+    assert np.allclose(samples.std(axis=0), PARAMS.sensing.position_noise, rtol=0.1)
+    np.testing.assert_allclose(samples.mean(axis=0), mocap.bias, atol=1e-4)
+    imu = Imu(PARAMS.sensing, rng)
+    rates = np.array([imu.measure(np.zeros(3), np.zeros(3))[1] for _ in range(2000)])
+    assert np.allclose(rates.std(axis=0), PARAMS.sensing.gyro_noise, rtol=0.1)
+
+
+@pytest.fixture
+def robot():
+    r = create("flat", {}, PARAMS, seed=0)
+    yield r
+    r.close()
+
+
+def test_vectoring_servo_is_speed_limited(robot) -> None:
+    """Command a 1 rad vectoring step on the ground: the servo takes at least 1/6 s to get there."""
+    sp = FlightSetpoint(FlightMode.POSE, robot.state().position, rpy=np.zeros(3))
+    robot.set_flight(sp)
+    angles = []
+    orig = robot.controller.update
+
+    def step_command(*args, **kwargs):
+        cmd = orig(*args, **kwargs)
+        return type(cmd)(np.zeros(3), np.array([1.0, 1.0, 1.0]), cmd.wrench_desired, cmd.wrench_desired)
+
+    robot.controller.update = step_command
+    for _ in range(30):
+        robot.step()
+        angles.append(robot.state().alphas.copy())
+    rate = np.diff(np.array(angles), axis=0) / robot.dt
+    assert rate.max() <= PARAMS.flight_unit.servo_speed * 1.05
+    assert np.allclose(angles[-1], 1.0, atol=0.05)
+
+
+def test_joint_torques_stay_within_the_servos(robot) -> None:
+    for _ in range(100):
+        robot.step()
+    legs = [n for n in robot.model.joint_names("leg")]
+    idx = [robot.body.link_index[n] for n in legs]
+    torques = [s[3] for s in p.getJointStates(robot.body.id, idx, physicsClientId=robot.client)]
+    assert max(abs(t) for t in torques) <= PARAMS.humanoid.leg_joint_torque + 1e-6
+    assert max(abs(t) for t in torques) > 0.05  # they do carry the robot's weight
