@@ -14,10 +14,11 @@ from dataclasses import dataclass, field
 from typing import Any, ClassVar, Protocol
 
 import numpy as np
+from pydantic import BaseModel, ConfigDict
+
 from aerohumanoid.control.model import RobotModel
 from aerohumanoid.control.params import RobotParams
 from aerohumanoid.control.types import FlightSetpoint, Mode, RobotState
-from pydantic import BaseModel, ConfigDict
 
 
 class Outcome(str, enum.Enum):

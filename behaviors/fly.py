@@ -5,10 +5,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from pydantic import Field
+
 from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
 from aerohumanoid.control.trajectory import Line, wrap_angle
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
-from pydantic import Field
 
 YAW_RATE = math.radians(30.0)
 """rad/s, how fast the yaw reference turns."""

@@ -6,9 +6,10 @@ refuses them with a clear message before the robot moves.
 
 from __future__ import annotations
 
+from pydantic import Field, model_validator
+
 from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
 from aerohumanoid.control.types import Mode
-from pydantic import Field, model_validator
 
 
 class _Pending(Behavior):

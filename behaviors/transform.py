@@ -14,12 +14,13 @@ import math
 from typing import Literal
 
 import numpy as np
+from pydantic import Field
+
 from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
 from aerohumanoid.behaviors.fly import current_reference
 from aerohumanoid.control.params import GRAVITY
 from aerohumanoid.control.trajectory import Line
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
-from pydantic import Field
 
 SPIN_UP = 1.0
 """s, rotors hold the pose on the ground before the climb starts."""

@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
-from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
 from pydantic import Field
+
+from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
 
 
 class WaitArgs(Args):

@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Literal
 
 import numpy as np
+
 from aerohumanoid.control.params import RobotParams
 
 JointType = Literal["revolute", "prismatic", "continuous", "fixed"]

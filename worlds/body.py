@@ -7,6 +7,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pybullet as p
+
 from aerohumanoid.control.model import Link, RobotModel, Shape
 
 _JOINT_TYPES = {

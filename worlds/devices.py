@@ -11,6 +11,7 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+
 from aerohumanoid.control.params import FlightUnitParams, SensingParams
 
 

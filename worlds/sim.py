@@ -13,6 +13,7 @@ from typing import Any
 
 import numpy as np
 import pybullet as p
+
 from aerohumanoid.control.flight import FlightController
 from aerohumanoid.control.model import RobotModel, build_model
 from aerohumanoid.control.params import RobotParams

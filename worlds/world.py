@@ -5,6 +5,7 @@ from __future__ import annotations
 from typing import Any
 
 import pybullet as p
+
 from aerohumanoid.control.params import RobotParams
 from aerohumanoid.worlds.sim import SimRobot
 from aerohumanoid.worlds.specs import check_world
