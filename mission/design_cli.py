@@ -1,13 +1,261 @@
-"""``mission design``: flight-unit orientation and clutch-angle analysis (placeholder)."""
+"""``mission design``: flight-unit orientation analysis (paper II-D, eq. 7-12).
+
+Prints the feasible pitch torque over the flight unit's pitch, its optimum and what binds there;
+``--json`` gives the same as data, ``--plot`` draws the paper's feasible-torque figure. The clutch
+angle of paper II-E (eq. 13) is not computed yet (``"clutch": null``).
+"""
 
 from __future__ import annotations
 
 import argparse
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import ValidationError
+
+from aerohumanoid.control.design import (
+    DesignProblem,
+    OrientationDesign,
+    PitchTorqueSet,
+    describe_bindings,
+    optimal_orientation,
+)
+from aerohumanoid.control.params import DEFAULT_ROBOT_FILE, load_robot_params
+
+THETA_RANGE = (-math.pi / 2, math.pi / 2)
+"""rad: from nose straight up to nose straight down; beyond it the problem repeats mirrored."""
+CLUTCH_NOTE = ("clutch angle (paper II-E, eq. 13) not computed: it needs the humanoid's forward "
+               "kinematics and posture family (control/model.py), not wired in yet")
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
-    p = subparsers.add_parser("design", help="flight-unit orientation and clutch-angle analysis (paper II-D/E)")
-    p.add_argument("--json", action="store_true")
-    p.add_argument("--plot")
-    p.add_argument("--robot")
-    p.set_defaults(func=lambda args: (print("mission design: not implemented yet"), 2)[1])
+    """Add ``design`` to the ``mission`` command's subparsers; sets ``func(args) -> int``."""
+    p = subparsers.add_parser(
+        "design", help="flight-unit orientation and clutch-angle analysis (paper II-D/E)",
+        description="Feasible pitch torque tau_y of the flight unit against its pitch theta (paper "
+                    "eq. 7-12), computed exactly, and the theta that maximises max tau_y - min tau_y.")
+    p.add_argument("--json", action="store_true", help="print the analysis as JSON (SI units)")
+    p.add_argument("--plot", metavar="PNG", help="write the feasible-torque figure to PNG")
+    p.add_argument("--robot", metavar="FILE", help=f"robot parameter YAML (default: {DEFAULT_ROBOT_FILE.name})")
+    p.add_argument("--points", type=int, default=361, help="theta grid points over [-pi/2, pi/2] (default 361)")
+    p.add_argument("--flat-tol", type=float, default=1e-3,
+                   help="relative width tolerance under which the curve counts as flat (default 0.001)")
+    p.set_defaults(func=run)
+
+
+def _fail(message: str) -> int:
+    print(f"mission design: error: {message}", file=sys.stderr)
+    return 2
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the analysis; 0 on success (also when nothing is feasible: that is a result), 2 on bad input."""
+    path = args.robot
+    try:
+        params = load_robot_params(path)
+        problem = DesignProblem.from_params(params)
+    except FileNotFoundError:
+        return _fail(f"robot file not found: {path}")
+    except (OSError, UnicodeDecodeError) as e:
+        return _fail(f"cannot read robot file {path}: {e}")
+    except yaml.YAMLError as e:
+        return _fail(f"robot file {path} is not valid YAML: {e}")
+    except ValidationError as e:
+        lines = [f"  {'.'.join(map(str, err['loc'])) or '(top)'}: {err['msg']}" for err in e.errors()]
+        return _fail(f"robot file {path or DEFAULT_ROBOT_FILE} has invalid parameters:\n" + "\n".join(lines))
+    except ValueError as e:
+        return _fail(f"robot file {path or DEFAULT_ROBOT_FILE}: {e}")
+    if args.points < 3:
+        return _fail("--points must be at least 3")
+    if not 0.0 < args.flat_tol < 1.0:
+        return _fail("--flat-tol must be in (0, 1)")
+    design = optimal_orientation(problem, THETA_RANGE, args.points, args.flat_tol)
+    if args.plot:
+        try:
+            plot(design, Path(args.plot))
+        except OSError as e:
+            return _fail(f"cannot write plot {args.plot}: {e}")
+    if args.json:
+        print(json.dumps(to_json(design), indent=2))
+    else:
+        print(summary(design))
+        if args.plot:
+            print(f"figure written to {args.plot}")
+    return 0
+
+
+def _deg(x: float) -> str:
+    return f"{x:+.4f} rad ({math.degrees(x):+.1f} deg)"
+
+
+def _set_text(s: PitchTorqueSet) -> str:
+    if not s.feasible:
+        return "nothing feasible"
+    ivs = " U ".join(f"[{iv.lo:+.3f}, {iv.hi:+.3f}]" for iv in s.intervals)
+    return f"tau_y in {ivs} N·m"
+
+
+def summary(design: OrientationDesign) -> str:
+    """The human-readable report."""
+    p = design.problem
+    g, lim = p.geometry, p.limits
+    out = [
+        "Flight-unit orientation (paper II-D, eq. 7-12), exact feasible pitch torque",
+        f"  geometry   l = {g.l:.3f} m, d_f = {g.d_f:.3f} m, d_r = {g.d_r:.3f} m, h = {g.h:.3f} m",
+        f"  mass       {p.mass:.3f} kg (Mg = {p.weight:.2f} N)",
+        f"  limits     thrust {lim.thrust_min:g}..{lim.thrust_max:g} N, alpha "
+        f"{math.degrees(lim.alpha_min):.1f}..{math.degrees(lim.alpha_max):.1f} deg "
+        "(alpha = atan2(par, perp), 0 = along the CoG frame's z)",
+        f"  theta      pitch of the flight unit, positive nose down; {len(design.curve)} points over "
+        f"[{math.degrees(THETA_RANGE[0]):.0f}, {math.degrees(THETA_RANGE[1]):.0f}] deg",
+    ]
+    if not design.feasible:
+        out.append("  RESULT     NOTHING IS FEASIBLE: at no theta can the rotors hold the robot's weight "
+                   "within their thrust and angle limits")
+        out += [f"  note       {n}" for n in design.notes]
+        out.append(f"  clutch     {CLUTCH_NOTE}")
+        return "\n".join(out)
+    best = design.optimum
+    assert best is not None
+    out.append(f"  optimum    theta = {_deg(best.theta)}: width max - min tau_y = {best.width:.4f} N·m")
+    out.append(f"             {_set_text(best)}; hover margin {best.hover_margin:.3f} N·m")
+    out.append(f"             min tau_y bound by {describe_bindings(best.min_binding, lim)}")
+    out.append(f"             max tau_y bound by {describe_bindings(best.max_binding, lim)}")
+    out.append(f"             rule: {design.rule}")
+    lo, hi = design.near_optimal or (best.theta, best.theta)
+    mins, maxs = design.plateau_bindings()
+    if design.flat:
+        out.append(f"  FLAT       the width is constant within {design.flat_tol:.2%} (actual variation "
+                   f"{design.variation:.2e}) for theta in [{lo:+.4f}, {hi:+.4f}] rad "
+                   f"([{math.degrees(lo):+.1f}, {math.degrees(hi):+.1f}] deg): eq. 7 does not single out a theta")
+        out.append(f"             there min tau_y is bound by {' | '.join(mins)}")
+        out.append(f"             and max tau_y by {' | '.join(maxs)}")
+        one_rotor = {b.rotor for s in design.near_optimal_sets() for b in s.min_binding + s.max_binding}
+        if len(one_rotor) == 1:
+            r = one_rotor.pop()
+            out.append(f"             rotor {r} alone sets both ends; its thrust range, not the pitch, "
+                       "limits the pitch torque")
+    else:
+        out.append(f"  peak       width within {design.flat_tol:.2%} of the max for theta in "
+                   f"[{lo:+.4f}, {hi:+.4f}] rad")
+    hover = design.hover_ranges()
+    if hover:
+        ranges = ", ".join(f"[{a:+.3f}, {b:+.3f}]" for a, b in hover)
+        out.append(f"  hover      tau_y = 0 is feasible for theta in {ranges} rad")
+    else:
+        out.append("  hover      tau_y = 0 is feasible at no theta on the grid")
+    zero = min(design.curve, key=lambda s: abs(s.theta))
+    if zero.theta == 0.0 and best.theta != 0.0:
+        out.append(f"  theta = 0  {_set_text(zero)}, width {zero.width:.4f} N·m, hover margin "
+                   f"{zero.hover_margin:.3f} N·m (the paper's optimum)")
+    out += [f"  note       {n}" for n in design.notes]
+    out.append(f"  clutch     {CLUTCH_NOTE}")
+    return "\n".join(out)
+
+
+def _bindings_json(bindings: tuple[Any, ...]) -> list[dict[str, Any]]:
+    return [{"rotor": b.rotor, "limit": b.limit} for b in bindings]
+
+
+def to_json(design: OrientationDesign) -> dict[str, Any]:
+    """The analysis as plain data, SI units (m, kg, N, N·m, rad)."""
+    p = design.problem
+    g, lim = p.geometry, p.limits
+
+    def num(x: float | None) -> float | None:
+        return None if x is None or not math.isfinite(x) else float(x)
+
+    curve = [
+        {
+            "theta": float(s.theta),
+            "tau_min": num(s.tau_min),
+            "tau_max": num(s.tau_max),
+            "intervals": [[iv.lo, iv.hi] for iv in s.intervals],
+            "binding_min": _bindings_json(s.min_binding),
+            "binding_max": _bindings_json(s.max_binding),
+        }
+        for s in design.curve
+    ]
+    best = design.optimum
+    optimum = None
+    if best is not None:
+        mins, maxs = design.plateau_bindings()
+        optimum = {
+            "theta": best.theta,
+            "width": best.width,
+            "tau_min": best.tau_min,
+            "tau_max": best.tau_max,
+            "intervals": [[iv.lo, iv.hi] for iv in best.intervals],
+            "hover_margin": num(best.hover_margin),
+            "binding_min": _bindings_json(best.min_binding),
+            "binding_max": _bindings_json(best.max_binding),
+            "rule": design.rule,
+            "flat": design.flat,
+            "flat_tol": design.flat_tol,
+            "near_optimal_range": list(design.near_optimal) if design.near_optimal else None,
+            "width_variation": design.variation,
+            "near_optimal_binding_min": mins,
+            "near_optimal_binding_max": maxs,
+        }
+    return {
+        "geometry": {"l": g.l, "h": g.h, "d_f": g.d_f, "d_r": g.d_r},
+        "mass": p.mass,
+        "gravity": p.gravity,
+        "lambda_min": lim.thrust_min,
+        "lambda_max": lim.thrust_max,
+        "alpha_min": lim.alpha_min,
+        "alpha_max": lim.alpha_max,
+        "theta_range": list(THETA_RANGE),
+        "feasible": design.feasible,
+        "curve": curve,
+        "optimal_theta": design.optimal_theta,
+        "optimum": optimum,
+        "hover_feasible_ranges": [list(r) for r in design.hover_ranges()],
+        "notes": list(design.notes),
+        "clutch": None,
+        "clutch_note": CLUTCH_NOTE,
+    }
+
+
+def plot(design: OrientationDesign, path: Path) -> None:
+    """The paper's feasible-torque figure: max and min tau_y against theta, the optimum marked."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    th = np.array([s.theta for s in design.curve])
+    hi = np.array([s.tau_max if s.feasible else np.nan for s in design.curve])
+    lo = np.array([s.tau_min if s.feasible else np.nan for s in design.curve])
+    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    ax.fill_between(th, lo, hi, color="0.9", label="feasible (between)")
+    ax.plot(th, hi, color="tab:blue", label=r"max $\tau_y$")
+    ax.plot(th, lo, color="tab:orange", label=r"min $\tau_y$")
+    # gaps inside the feasible set, where it is a union of intervals
+    for s in design.curve:
+        for a, b in zip(s.intervals[:-1], s.intervals[1:], strict=True):
+            ax.plot([s.theta, s.theta], [a.hi, b.lo], color="white", lw=1.5)
+    if design.near_optimal and design.flat:
+        ax.axvspan(*design.near_optimal, color="tab:green", alpha=0.08,
+                   label=f"flat width (within {design.flat_tol:.1%})")
+    best = design.optimum
+    if best is not None:
+        ax.axvline(best.theta, color="tab:green", ls="--", lw=1)
+        ax.plot([best.theta, best.theta], [best.tau_min, best.tau_max], "o", color="tab:green",
+                label=rf"optimum $\theta$ = {best.theta:+.3f} rad, width {best.width:.2f} N·m")
+    else:
+        ax.text(0.5, 0.5, "nothing feasible", transform=ax.transAxes, ha="center", va="center")
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.set_xlabel(r"flight-unit pitch $\theta$ [rad]")
+    ax.set_ylabel(r"feasible $\tau_y$ [N·m]")
+    ax.set_title("Feasible torque around the pitch axis (paper eq. 7-12)")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(True, alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
