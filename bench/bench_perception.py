@@ -1,0 +1,163 @@
+"""Perception benchmark: stereo detection time, render time, accuracy against distance.
+
+    python bench/bench_perception.py [--quick]
+
+Prints (1) detection + triangulation time per 640×480 stereo pair, (2) PyBullet render time per
+stereo pair against the supersampling factor (whole frame, and only around the marker), and (3) the
+centre error (% of range) and normal error (deg) against distance, on synthetic pairs (pinhole and
+distorted lenses, 2 grey levels of noise) and on PyBullet-rendered pairs (1×, 2×, 3×).
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+import pybullet as p
+
+from aerohumanoid.perception.calibration import calibration_from_dict, load_calibration
+from aerohumanoid.perception.stereo import StereoMarkerDetector
+from aerohumanoid.perception.synthetic import facing_pose, render_stereo_pair
+from aerohumanoid.worlds.camera import look_at, render_stereo
+from aerohumanoid.worlds.markers import add_marker, facing_quaternion, marker_corners_world
+
+CALIB = load_calibration()
+DISTORTED = calibration_from_dict({**CALIB.model_dump(), "dist_left": [-0.28, 0.09, 0.0008, -0.0005, -0.01],
+                                   "dist_right": [-0.26, 0.08, -0.0006, 0.0004, -0.01]})
+DISTANCES = (0.5, 1.0, 1.5, 2.0)
+
+
+def _angle(a, b) -> float:
+    return float(np.degrees(np.arccos(np.clip(a @ b, -1.0, 1.0))))
+
+
+def _stats(errs):
+    e = np.array(errs)
+    return f"{e[:, 0].mean():6.3f} {e[:, 0].max():6.3f}   {e[:, 1].mean():5.2f} {e[:, 1].max():5.2f}"
+
+
+def bench_detection(n: int) -> None:
+    det = StereoMarkerDetector(CALIB)
+    pairs = [render_stereo_pair(CALIB, facing_pose(np.array([0.1 * k - 0.2, 0.05, 0.8 + 0.3 * k]),
+                                                   yaw=0.3, roll=0.2 * k), 7, 0.10, noise_std=2.0)
+             for k in range(5)]
+    for left, right in pairs:  # warm-up
+        det.detect(left, right)
+    t0 = time.perf_counter()
+    for i in range(n):
+        det.detect(*pairs[i % len(pairs)])
+    total = (time.perf_counter() - t0) / n * 1e3
+    t0 = time.perf_counter()
+    for i in range(n):
+        left, right = pairs[i % len(pairs)]
+        det.detect_view(left)
+        det.detect_view(right, right=True)
+    views = (time.perf_counter() - t0) / n * 1e3
+    blank = np.full((480, 640), 140, np.uint8)
+    t0 = time.perf_counter()
+    for _ in range(n):
+        det.detect(blank, blank)
+    empty = (time.perf_counter() - t0) / n * 1e3
+    print("1. detection + triangulation, 640x480 stereo pair, one 10 cm marker at 0.8-2 m")
+    print(f"   total {total:.2f} ms/pair  (ArUco detection of both views {views:.2f} ms, "
+          f"corner refinement + stereo fit {total - views:.2f} ms; empty pair {empty:.2f} ms)")
+
+
+def _world():
+    cid = p.connect(p.DIRECT)
+    wall_x = 2.5
+    half = [0.05, 2.0, 2.0]
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.7, 0.65, 1], physicsClientId=cid)
+    p.createMultiBody(0, col, vis, [wall_x + 0.05, 0, 1.5], physicsClientId=cid)
+    q = facing_quaternion((-1.0, 0.0, 0.0))
+    pos = np.array([wall_x - 0.001, 0.1, 1.2])
+    body = add_marker(cid, "DICT_4X4_50", 7, 0.10, pos, q)
+    rot = np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+    return cid, body, pos, rot
+
+
+def _views(pos, distance, n, seed):
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(n):
+        ang = rng.uniform(-0.5, 0.5)
+        eye = pos + distance * np.array([-np.cos(ang), np.sin(ang), 0.0]) + [0, 0, rng.uniform(-0.2, 0.2)]
+        up = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), 1.0])
+        out.append(look_at(eye, pos + rng.uniform(-0.1, 0.1, 3), up))
+    return out
+
+
+def bench_render(world, quick: bool) -> None:
+    cid, body, pos, _ = world
+    regions = [marker_corners_world(cid, body, "DICT_4X4_50", 0.10)]
+    t_world_left = _views(pos, 1.5, 1, 0)[0]
+    print("2. PyBullet stereo render (ER_TINY_RENDERER, 640x480, wall + marker), ms per pair")
+    print("   supersample   whole frame   regions (marker only)")
+    for s in (1, 2, 3) if quick else (1, 2, 3, 4):
+        reps = 1 if s > 2 else 2
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            render_stereo(cid, t_world_left, CALIB, supersample=s)
+        full = (time.perf_counter() - t0) / reps * 1e3
+        t0 = time.perf_counter()
+        for _ in range(reps):
+            render_stereo(cid, t_world_left, CALIB, supersample=s, regions=regions)
+        roi = (time.perf_counter() - t0) / reps * 1e3
+        print(f"   {s:>11}   {full:11.0f}   {roi:11.0f}")
+
+
+def bench_accuracy(world, quick: bool) -> None:
+    n = 4 if quick else 8
+    print("3. accuracy against distance: centre error (% of range) mean/max, normal error (deg) mean/max")
+    print("   source                  dist    pos% mean/max   normal mean/max   missed")
+    rng = np.random.default_rng(0)
+    for name, calib in (("synthetic pinhole", CALIB), ("synthetic distorted", DISTORTED)):
+        det = StereoMarkerDetector(calib)
+        for d in DISTANCES:
+            errs, missed = [], 0
+            for _ in range(n):
+                pos = np.array([rng.uniform(-0.4, 0.4) * d, rng.uniform(-0.28, 0.28) * d, d])
+                pose = facing_pose(pos, yaw=rng.uniform(-0.6, 0.6), pitch=rng.uniform(-0.5, 0.5),
+                                   roll=rng.uniform(-np.pi, np.pi))
+                ms = det.detect(*render_stereo_pair(calib, pose, 7, 0.10, supersample=3, noise_std=2.0, rng=rng))
+                if not ms:
+                    missed += 1
+                    continue
+                errs.append((np.linalg.norm(ms[0].position - pos) / d * 100, _angle(ms[0].normal, pose[:3, 2])))
+            print(f"   {name:<22} {d:4.1f}   {_stats(errs)}   {missed:>5}")
+    cid, body, mpos, rot = world
+    regions = [marker_corners_world(cid, body, "DICT_4X4_50", 0.10)]
+    det = StereoMarkerDetector(CALIB)
+    for s in (1, 2, 3):
+        for d in DISTANCES:
+            errs, missed = [], 0
+            for t_world_left in _views(mpos, d, n, seed=int(d * 10)):
+                ms = det.detect(*render_stereo(cid, t_world_left, CALIB, supersample=s, regions=regions))
+                if not ms:
+                    missed += 1
+                    continue
+                t = np.linalg.inv(t_world_left)
+                centre = t[:3, :3] @ mpos + t[:3, 3]
+                errs.append((np.linalg.norm(ms[0].position - centre) / d * 100,
+                             _angle(ms[0].normal, t[:3, :3] @ rot[:, 2])))
+            stats = _stats(errs) if errs else "     -      -       -     -"
+            print(f"   {f'PyBullet {s}x':<22} {d:4.1f}   {stats}   {missed:>5}")
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--quick", action="store_true", help="fewer poses and repetitions")
+    args = ap.parse_args()
+    bench_detection(40 if args.quick else 200)
+    world = _world()
+    try:
+        bench_render(world, args.quick)
+        bench_accuracy(world, args.quick)
+    finally:
+        p.disconnect(world[0])
+
+
+if __name__ == "__main__":
+    main()

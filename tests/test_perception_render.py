@@ -1,0 +1,105 @@
+"""Markers rendered by PyBullet (TinyRenderer, p.DIRECT) on a wall, detected by the stereo pipeline.
+
+Measured with the default 2× supersampling (bench/bench_perception.py, 8 random views per distance):
+centre error ≤ 0.36 % of range, normal ≤ 2.3° at 1–2 m; asserted with margin: 0.75 % and 4.5°.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from aerohumanoid.perception.calibration import load_calibration
+from aerohumanoid.perception.stereo import StereoMarkerDetector, marker_model
+from aerohumanoid.worlds.camera import look_at, render_stereo, render_view
+from aerohumanoid.worlds.markers import add_marker, facing_quaternion, marker_corners_world, marker_texture
+
+CALIB = load_calibration()
+WALL_X = 2.5
+MARKER_POS = np.array([WALL_X - 0.001, 0.1, 1.2])
+
+
+@pytest.fixture(scope="module")
+def world():
+    cid = p.connect(p.DIRECT)
+    half = [0.05, 2.0, 2.0]
+    col = p.createCollisionShape(p.GEOM_BOX, halfExtents=half, physicsClientId=cid)
+    vis = p.createVisualShape(p.GEOM_BOX, halfExtents=half, rgbaColor=[0.7, 0.7, 0.65, 1], physicsClientId=cid)
+    p.createMultiBody(0, col, vis, [WALL_X + 0.05, 0, 1.5], physicsClientId=cid)
+    q = facing_quaternion((-1.0, 0.0, 0.0))
+    body = add_marker(cid, "DICT_4X4_50", 7, 0.10, MARKER_POS, q)
+    yield cid, body, np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+    p.disconnect(cid)
+
+
+def _views(distance: float, seed: int) -> list[np.ndarray]:
+    rng = np.random.default_rng(seed)
+    out = []
+    for _ in range(2):
+        ang = rng.uniform(-0.5, 0.5)
+        eye = MARKER_POS + distance * np.array([-np.cos(ang), np.sin(ang), 0.0]) + [0, 0, rng.uniform(-0.2, 0.2)]
+        up = np.array([rng.uniform(-0.2, 0.2), rng.uniform(-0.2, 0.2), 1.0])
+        out.append(look_at(eye, MARKER_POS + rng.uniform(-0.1, 0.1, 3), up))
+    return out
+
+
+def test_facing_quaternion_and_texture():
+    r = np.array(p.getMatrixFromQuaternion(facing_quaternion((-1.0, 0.0, 0.0)))).reshape(3, 3)
+    np.testing.assert_allclose(r[:, 2], [-1, 0, 0], atol=1e-12)  # face towards -x
+    np.testing.assert_allclose(r[:, 1], [0, 0, 1], atol=1e-12)  # marker up = world up
+    tex = marker_texture("DICT_4X4_50", 7, 512)
+    assert tex.shape == (512, 512, 3) and tex.dtype == np.uint8
+    assert tex[:64].min() == 255 and tex[64:80, 64:448].max() == 0  # white margin, black border
+
+
+def test_projection_matches_the_calibration(world):
+    """The rendered marker's corners land where K [R|t] puts them (sub-pixel)."""
+    cid, _, rot = world
+    t_world_cam = look_at(MARKER_POS + [-1.2, 0.3, 0.1], MARKER_POS)
+    img = render_view(cid, t_world_cam, CALIB.k_left, CALIB.image_size, 3)
+    det = StereoMarkerDetector(CALIB)
+    corners, ids = det.detect_view(img)
+    assert list(ids) == [7]
+    t = np.linalg.inv(t_world_cam)
+    pc = (marker_model(0.1) @ rot.T + MARKER_POS) @ t[:3, :3].T + t[:3, 3]
+    uv = pc @ CALIB.k_left.T
+    uv = uv[:, :2] / uv[:, 2:3]
+    assert np.abs(corners[0] - uv).max() < 0.8  # raw cornerSubPix (biased inwards by design)
+    gray = img[:, :, 1]
+    assert np.abs(det._ideal(gray, corners[0], False) - uv).max() < 0.3  # edge-refined
+
+
+@pytest.mark.parametrize("distance", [1.0, 1.5, 2.0])
+def test_rendered_pair_accuracy(world, distance):
+    cid, body, rot = world
+    det = StereoMarkerDetector(CALIB)
+    regions = [marker_corners_world(cid, body, "DICT_4X4_50", 0.10)]
+    for t_world_left in _views(distance, seed=int(distance * 10)):
+        left, right = render_stereo(cid, t_world_left, CALIB, supersample=2, regions=regions)
+        (m,) = det.detect(left, right)
+        t = np.linalg.inv(t_world_left)
+        centre = t[:3, :3] @ MARKER_POS + t[:3, 3]
+        normal = t[:3, :3] @ rot[:, 2]
+        assert np.linalg.norm(m.position - centre) < 0.0075 * distance
+        assert np.degrees(np.arccos(np.clip(m.normal @ normal, -1, 1))) < 4.5
+        assert m.rotation[:, 0] @ (t[:3, :3] @ rot[:, 0]) > 0.99  # texture upright, not mirrored
+
+
+def test_regions_render_the_same_pixels(world):
+    cid, body, _ = world
+    t_world_left = _views(1.5, seed=3)[0]
+    regions = [marker_corners_world(cid, body, "DICT_4X4_50", 0.10)]
+    full = render_stereo(cid, t_world_left, CALIB, supersample=2)
+    fast = render_stereo(cid, t_world_left, CALIB, supersample=2, regions=regions)
+    for a, b in zip(full, fast, strict=True):
+        assert a.shape == (480, 640, 3) and a.dtype == np.uint8
+        assert np.array_equal(a, b)
+
+
+def test_noise_is_reproducible(world):
+    cid, _, _ = world
+    t = _views(1.0, seed=1)[0]
+    a = render_stereo(cid, t, CALIB, supersample=1, noise_std=3.0, rng=np.random.default_rng(5))
+    b = render_stereo(cid, t, CALIB, supersample=1, noise_std=3.0, rng=np.random.default_rng(5))
+    assert np.array_equal(a[0], b[0]) and np.array_equal(a[1], b[1])
