@@ -188,6 +188,19 @@ class RobotModel:
             inertia += R @ np.diag(lk.inertia) @ R.T + lk.mass * (r @ r * np.eye(3) - np.outer(r, r))
         return inertia
 
+    def camera_in_head(self) -> np.ndarray:
+        """(4, 4) pose of the left stereo camera in the head link frame, OpenCV axes (x right,
+        y down, z forward along the head's x); the right camera is ``baseline`` to its right."""
+        g = self.geometry
+        T = np.eye(4)
+        T[:3, :3] = np.array([[0.0, 0.0, 1.0], [-1.0, 0.0, 0.0], [0.0, -1.0, 0.0]])
+        T[:3, 3] = np.asarray(g.camera_on_head) + np.array([0.0, g.camera_baseline / 2, 0.0])
+        return T
+
+    def camera_pose(self, q: dict[str, float], base: np.ndarray | None = None) -> np.ndarray:
+        """(4, 4) pose of the left camera (OpenCV axes) in the frame ``base`` is given in."""
+        return self.link_transforms(q, base)[self.index["head"]] @ self.camera_in_head()
+
     def sole_corners(self, q: dict[str, float], base: np.ndarray | None = None) -> np.ndarray:
         """(8, 3) m, the four sole corners of the left then the right foot."""
         g = self.geometry

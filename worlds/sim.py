@@ -19,6 +19,7 @@ from aerohumanoid.control.model import RobotModel, build_model
 from aerohumanoid.control.params import RobotParams
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode, RobotState
 from aerohumanoid.worlds.body import Body, build_body
+from aerohumanoid.worlds.camera import StereoCameraModel, render_stereo
 from aerohumanoid.worlds.devices import ForceSensors, Imu, Mocap, Rotors, slew
 
 PHYSICS_SUBSTEPS = 2
@@ -35,7 +36,8 @@ class SimRobot:
 
     def __init__(self, client: int, params: RobotParams, *, seed: int = 0, floor_id: int,
                  world_objects: dict[str, Any] | None = None, model: RobotModel | None = None,
-                 substeps: int = PHYSICS_SUBSTEPS, visual: bool = False) -> None:
+                 substeps: int = PHYSICS_SUBSTEPS, visual: bool = False,
+                 camera: StereoCameraModel | None = None) -> None:
         self.client = client
         self.params = params
         self.model = model or build_model(params)
@@ -44,6 +46,10 @@ class SimRobot:
         self.time = 0.0
         self.floor_id = floor_id
         self.world_objects: dict[str, Any] = dict(world_objects or {})
+        self.camera = camera
+        """The head stereo camera's calibration (None: no camera in this simulation)."""
+        self.render_regions: list[np.ndarray] = []
+        """World point sets (N, 3) worth supersampling when rendering (e.g. marker corners)."""
         rng = np.random.default_rng(seed)
         self.rng = rng
         p.setPhysicsEngineParameter(fixedTimeStep=self.dt / substeps, numSolverIterations=SOLVER_ITERATIONS,
@@ -171,7 +177,16 @@ class SimRobot:
         self.mode = mode
 
     def stereo_images(self) -> tuple[np.ndarray, np.ndarray]:
-        raise NotImplementedError("the head camera is not simulated yet")
+        """(left, right) RGB images rendered from the head link's true pose now."""
+        if self.camera is None:
+            raise RuntimeError("this simulation has no head camera calibration")
+        st = p.getLinkState(self.body.id, self.body.link_index["head"], computeForwardKinematics=True,
+                            physicsClientId=self.client)
+        T_world_head = np.eye(4)
+        T_world_head[:3, :3] = np.array(p.getMatrixFromQuaternion(st[5])).reshape(3, 3)
+        T_world_head[:3, 3] = st[4]
+        return render_stereo(self.client, T_world_head @ self.model.camera_in_head(), self.camera,
+                             regions=self.render_regions or None, rng=self.rng, noise_std=1.0)
 
     # ----------------------------------------------------------------- stepping
     def _apply_joint_commands(self) -> None:

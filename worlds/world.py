@@ -7,6 +7,7 @@ from typing import Any
 import pybullet as p
 
 from aerohumanoid.control.params import RobotParams
+from aerohumanoid.worlds.camera import StereoCameraModel
 from aerohumanoid.worlds.sim import SimRobot
 from aerohumanoid.worlds.specs import check_world
 
@@ -21,8 +22,10 @@ def _floor(client: int) -> int:
 
 
 def create(world: str, world_params: dict[str, Any] | None, params: RobotParams, seed: int = 0,
-           gui: bool = False) -> SimRobot:
-    """Connect to PyBullet (headless unless ``gui``), build ``world`` and the robot standing in it."""
+           gui: bool = False, camera: StereoCameraModel | None = None) -> SimRobot:
+    """Connect to PyBullet (headless unless ``gui``), build ``world`` and the robot standing in it.
+
+    ``camera``: the head stereo camera's calibration, for ``stereo_images`` (None: no camera)."""
     check_world(world, world_params)
     client = p.connect(p.GUI if gui else p.DIRECT)
     p.setGravity(0.0, 0.0, -9.80665, physicsClientId=client)
@@ -30,4 +33,4 @@ def create(world: str, world_params: dict[str, Any] | None, params: RobotParams,
         p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=client)
         p.resetDebugVisualizerCamera(2.0, 40.0, -20.0, [0.0, 0.0, 0.5], physicsClientId=client)
     floor = _floor(client)
-    return SimRobot(client, params, seed=seed, floor_id=floor, visual=gui)
+    return SimRobot(client, params, seed=seed, floor_id=floor, visual=True, camera=camera)

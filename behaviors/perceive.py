@@ -1,0 +1,61 @@
+"""Seeing markers in the world: the head camera's pose from the robot's own state, and detections
+moved into the world frame (what the manipulation behaviours aim at)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerohumanoid.behaviors.base import Robot
+from aerohumanoid.control.model import RobotModel
+from aerohumanoid.control.types import RobotState
+from aerohumanoid.perception.stereo import MarkerDetection, StereoMarkerDetector
+
+
+def pose_matrix(position: np.ndarray, rpy: np.ndarray) -> np.ndarray:
+    """(4, 4) pose from a position (3,) m and roll-pitch-yaw (3,) rad (R = Rz Ry Rx)."""
+    cr, sr = np.cos(rpy[0]), np.sin(rpy[0])
+    cp, sp = np.cos(rpy[1]), np.sin(rpy[1])
+    cy, sy = np.cos(rpy[2]), np.sin(rpy[2])
+    T = np.eye(4)
+    T[:3, :3] = [
+        [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+        [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+        [-sp, cp * sr, cp * cr],
+    ]
+    T[:3, 3] = position
+    return T
+
+
+def camera_pose(model: RobotModel, state: RobotState) -> np.ndarray:
+    """(4, 4) left camera pose (OpenCV axes) in the world frame, from the sensed CoG-frame pose
+    (mocap position, IMU attitude) and the measured joint angles through forward kinematics."""
+    return model.camera_pose(state.joints, pose_matrix(state.position, state.rpy))
+
+
+@dataclass(frozen=True)
+class WorldMarker:
+    """A detected marker in the world frame."""
+
+    id: int
+    position: np.ndarray
+    """(3,) m, marker centre, world frame."""
+    normal: np.ndarray
+    """(3,) unit normal of the printed face (towards the camera), world frame."""
+    distance: float
+    """m, range from the camera when seen."""
+    detection: MarkerDetection
+
+
+def to_world(detection: MarkerDetection, T_world_cam: np.ndarray) -> WorldMarker:  # noqa: N803
+    R, t = T_world_cam[:3, :3], T_world_cam[:3, 3]
+    return WorldMarker(detection.id, R @ detection.position + t, R @ detection.normal, detection.distance, detection)
+
+
+def look(robot: Robot, detector: StereoMarkerDetector, ids: list[int] | None = None) -> list[WorldMarker]:
+    """Take a stereo pair now and return the markers seen, in the world frame."""
+    state = robot.state()
+    left, right = robot.stereo_images()
+    T = camera_pose(robot.model, state)
+    return [to_world(d, T) for d in detector.detect(left, right, ids=ids)]
