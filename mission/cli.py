@@ -1,0 +1,285 @@
+"""The ``mission`` command (DESIGN §3). Every problem is a message and an exit code, no traceback.
+
+Exit codes: 0 success; 1 the mission failed or was aborted (or the world could not be run);
+2 invalid input (mission file, log, arguments).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from aerohumanoid.mission.compiler import CompiledMission, compile_mission
+from aerohumanoid.mission.errors import MissionError, MissionInvalid
+from aerohumanoid.mission.language import load_mission
+
+
+def _err(message: str) -> None:
+    print(f"mission: error: {message}", file=sys.stderr)
+
+
+def _load(file: str, overrides: dict[str, str] | None = None) -> CompiledMission | None:
+    """The compiled mission, or None after printing its errors."""
+    try:
+        return compile_mission(load_mission(file, overrides))
+    except MissionInvalid as e:
+        for error in e.errors:
+            print(error, file=sys.stderr)
+        return None
+
+
+def _parse_sets(pairs: Sequence[str]) -> dict[str, str] | None:
+    out: dict[str, str] = {}
+    for pair in pairs:
+        key, sep, value = pair.partition("=")
+        if not sep or not key.strip():
+            _err(f"--set takes KEY=VALUE (got {pair!r})")
+            return None
+        out[key.strip()] = value
+    return out
+
+
+# ---- commands ------------------------------------------------------------------------------
+
+
+def cmd_validate(args: argparse.Namespace) -> int:
+    from aerohumanoid.mission.runner import unimplemented
+
+    bad = 0
+    for file in args.files:
+        compiled = _load(file)
+        if compiled is None:
+            bad += 1
+            continue
+        n = sum(1 for _ in compiled.mission.walk())
+        print(f"{file}: ok ({n} steps, mission '{compiled.mission.name}')")
+        for e in unimplemented(compiled.mission):
+            print(f"{e.file}:{e.line}:{e.col}: note: {e.message}; 'run' will refuse it")
+    return 2 if bad else 0
+
+
+def cmd_run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from aerohumanoid.mission.runner import Runner, unimplemented
+
+    overrides = _parse_sets(args.set or [])
+    if overrides is None:
+        return 2
+    compiled = _load(args.file, overrides)
+    if compiled is None:
+        return 2
+    mission = compiled.mission
+    refused = unimplemented(mission)
+    if refused:
+        for e in refused:
+            print(e, file=sys.stderr)
+        return 2
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    report_path = Path(args.report or f"runs/{mission.name}-{stamp}.json")
+    log_path = Path(args.log or f"runs/{mission.name}-{stamp}.csv")
+    try:
+        from aerohumanoid.worlds import create
+    except ImportError as e:
+        _err(f"the PyBullet worlds are not available ({e})")
+        return 1
+    console = Console(highlight=False)
+    console.print(f"[bold]{mission.name}[/bold]: {len(mission.steps)} steps in world '{mission.world}'"
+                  f" (seed {args.seed})")
+    try:
+        backend: Any = create(mission.world, mission.world_params, mission.robot, args.seed, args.gui)
+    except Exception as e:
+        _err(f"cannot create world '{mission.world}': {type(e).__name__}: {e}")
+        return 1
+    try:
+        result = Runner(compiled, backend, log_path=log_path, report_path=report_path, console=console,
+                        realtime=args.realtime).run()
+    finally:
+        try:
+            backend.close()
+        except Exception as e:
+            _err(f"closing the world: {type(e).__name__}: {e}")
+    r = result.report
+    style = "green" if result.outcome == "succeeded" else "red"
+    rtf = r["real_time_factor"]
+    console.print(f"[bold {style}]{result.outcome}[/bold {style}] after {r['robot_time']:.2f} s robot time, "
+                  f"{r['wall_time']:.2f} s wall" + (f" (×{rtf:.1f})" if rtf else ""))
+    if r.get("error"):
+        console.print(f"[red]{r['error']}[/red]")
+    console.print(f"log: {log_path}\nreport: {report_path}")
+    return 0 if result.outcome == "succeeded" else 1
+
+
+def cmd_graph(args: argparse.Namespace) -> int:
+    from aerohumanoid.mission.graph import GraphError, write_graph
+
+    compiled = _load(args.file)
+    if compiled is None:
+        return 2
+    try:
+        text = write_graph(compiled, args.output)
+    except GraphError as e:
+        _err(str(e))
+        return 2
+    if text is not None:
+        sys.stdout.write(text)
+    else:
+        print(f"wrote {args.output}", file=sys.stderr)
+    return 0
+
+
+def _type_of(prop: dict[str, Any]) -> str:
+    if "anyOf" in prop:
+        kinds = [_type_of(p) for p in prop["anyOf"] if p.get("type") != "null"]
+        return " or ".join(kinds) + (" or null" if len(kinds) < len(prop["anyOf"]) else "")
+    if "enum" in prop:
+        return "|".join(str(v) for v in prop["enum"])
+    if "const" in prop:
+        return str(prop["const"])
+    if prop.get("type") == "array" and "prefixItems" in prop:
+        return "[" + ", ".join(_type_of(p) for p in prop["prefixItems"]) + "]"
+    return {"number": "number", "integer": "integer", "string": "text", "boolean": "bool"}.get(
+        str(prop.get("type")), str(prop.get("type", "any")))
+
+
+def behaviors_text() -> str:
+    """Each behaviour with its arguments, units, defaults, needs and phases (plain text)."""
+    from aerohumanoid.behaviors.registry import BEHAVIORS
+
+    out: list[str] = []
+    for key, cls in BEHAVIORS.items():
+        flag = "" if cls.implemented else "   [not implemented yet]"
+        out.append(f"{key}{flag}")
+        if cls.summary:
+            out.append(f"    {cls.summary}")
+        modes = "any" if cls.needs_modes is None else " or ".join(sorted(m.value for m in cls.needs_modes))
+        hands = {None: "either", True: "holding an object", False: "empty"}[cls.needs_holding]
+        out.append(f"    needs: mode {modes}; hands {hands}")
+        if cls.phases:
+            out.append(f"    phases: {' → '.join(cls.phases)}")
+        props = cls.Args.model_json_schema().get("properties", {})
+        for name, field in cls.Args.model_fields.items():
+            prop = props.get(name, {})
+            extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
+            unit = f" [{extra['unit']}]" if "unit" in extra else ""
+            default = "required" if field.is_required() else f"default {field.default!r}"
+            desc = f" — {field.description}" if field.description else ""
+            out.append(f"    {name}: {_type_of(prop)}{unit}, {default}{desc}")
+        out.append("")
+    return "\n".join(out)
+
+
+def cmd_behaviors(args: argparse.Namespace) -> int:
+    sys.stdout.write(behaviors_text())
+    return 0
+
+
+def cmd_schema(args: argparse.Namespace) -> int:
+    from aerohumanoid.mission.schema import mission_schema
+
+    print(json.dumps(mission_schema(), indent=2))
+    return 0
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from aerohumanoid.mission.plot import LogError, plot_log
+
+    try:
+        out = plot_log(args.log, args.output)
+    except LogError as e:
+        _err(str(e))
+        return 2
+    print(f"wrote {out}")
+    return 0
+
+
+# ---- the parser ----------------------------------------------------------------------------
+
+
+def _register_external(sub: argparse._SubParsersAction, module: str, name: str) -> None:
+    """Subcommands other packages own; one that cannot be imported stays listed and says why."""
+    import importlib
+
+    try:
+        importlib.import_module(module).register(sub)
+    except ImportError as e:
+        reason = str(e)
+        p = sub.add_parser(name, help=f"(unavailable: {reason})")
+        p.add_argument("rest", nargs=argparse.REMAINDER)
+        p.set_defaults(func=lambda args: (_err(f"'{name}' is unavailable: {reason}"), 2)[1])
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="mission", description="Missions for a flying humanoid: "
+                                     "check, run (PyBullet), draw and plot them.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    p = sub.add_parser("validate", help="check mission files without running them")
+    p.add_argument("files", nargs="+", metavar="FILE")
+    p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("run", help="run a mission in PyBullet (headless unless --gui)")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("--gui", action="store_true", help="open the PyBullet window")
+    p.add_argument("--seed", type=int, default=0, help="seed of sensor noise etc. (default 0)")
+    p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a mission parameter")
+    p.add_argument("--report", metavar="PATH", help="report JSON (default runs/<mission>-<time>.json)")
+    p.add_argument("--log", metavar="PATH", help="log CSV (default runs/<mission>-<time>.csv)")
+    p.add_argument("--realtime", action="store_true", help="pace robot time to the wall clock")
+    p.set_defaults(func=cmd_run)
+
+    p = sub.add_parser("graph", help="diagram of the compiled state machine")
+    p.add_argument("file", metavar="FILE")
+    p.add_argument("-o", "--output", metavar="PATH", help=".mmd (default, to stdout), .dot, .svg or .png")
+    p.set_defaults(func=cmd_graph)
+
+    p = sub.add_parser("behaviors", help="each behaviour with its arguments, units, defaults and needs")
+    p.set_defaults(func=cmd_behaviors)
+
+    p = sub.add_parser("schema", help="JSON Schema of the mission language, for editors")
+    p.set_defaults(func=cmd_schema)
+
+    p = sub.add_parser("plot", help="paper-style plots of a run's log")
+    p.add_argument("log", metavar="LOG")
+    p.add_argument("-o", "--output", metavar="PNG", help="image to write (default: beside the log)")
+    p.set_defaults(func=cmd_plot)
+
+    _register_external(sub, "aerohumanoid.mission.design_cli", "design")
+    _register_external(sub, "aerohumanoid.perception.detect_cli", "detect")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``mission`` console script; returns the exit code."""
+    parser = build_parser()
+    try:
+        args = parser.parse_args(argv)
+    except SystemExit as e:  # argparse printed its message
+        return e.code if isinstance(e.code, int) else 2
+    if getattr(args, "func", None) is None:
+        parser.print_help(sys.stderr)
+        return 2
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        _err("interrupted")
+        return 1
+    except MissionError as e:
+        print(e, file=sys.stderr)
+        return 2
+    except BrokenPipeError:
+        return 0
+    except Exception as e:  # a bug: say so in one line; MISSION_DEBUG=1 shows the traceback
+        if os.environ.get("MISSION_DEBUG"):
+            raise
+        _err(f"internal error: {type(e).__name__}: {e} (set MISSION_DEBUG=1 for the traceback)")
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,546 @@
+"""The mission language (DESIGN §2): a YAML file → a checked :class:`Mission` of :class:`Step` trees.
+
+Every problem is collected as a :class:`MissionError` at its line and column and raised together
+as one :class:`MissionInvalid`, so a file's errors are all listed at once.
+"""
+
+from __future__ import annotations
+
+import difflib
+import re
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import yaml
+from pydantic import BaseModel, ValidationError
+
+from aerohumanoid.behaviors.base import Args, Behavior
+from aerohumanoid.control.params import RobotParams, load_robot_params
+from aerohumanoid.mission.errors import MissionError, MissionInvalid
+from aerohumanoid.mission.yamlnodes import Node, load_nodes, plain, scalar
+
+MISSION_NAME = re.compile(r"[a-z][a-z0-9_]*")
+STEP_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+PARAM_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
+
+OUTCOMES = ("succeeded", "failed", "timeout", "aborted")
+"""Outcome keys of a step's ``on`` map (values of :class:`~aerohumanoid.behaviors.base.Outcome`)."""
+KEYWORD_TARGETS = ("next", "succeed", "fail", "abort")
+"""``on`` targets that are not sibling names."""
+COMMON_KEYS = ("name", "timeout", "retry", "on")
+SEQUENCE = "sequence"
+RESERVED_NAMES = frozenset(OUTCOMES) | frozenset(KEYWORD_TARGETS) | {"fallback", "retry", SEQUENCE}
+"""Step names that would clash with the compiled machine's own states and triggers."""
+TOP_KEYS = ("mission", "description", "world", "world_params", "robot", "params", "on_failure", "steps")
+DEFAULT_WORLD = "flat"
+
+
+def default_on() -> dict[str, str]:
+    """``succeeded`` → ``next``, every other outcome → ``fail`` (DESIGN §2)."""
+    return {"succeeded": "next", "failed": "fail", "timeout": "fail", "aborted": "fail"}
+
+
+@dataclass(eq=False)
+class Step:
+    """One checked step: a behaviour with its arguments, or a ``sequence`` of child steps."""
+
+    name: str
+    key: str
+    """The behaviour's YAML key, or ``"sequence"``."""
+    behavior: type[Behavior] | None
+    """None for a sequence."""
+    args: Args | None
+    """Checked arguments (None for a sequence, or when they were invalid)."""
+    line: int
+    col: int
+    path: tuple[str, ...] = ()
+    """Names from the top level down to this step."""
+    timeout: float | None = None
+    """s, robot time."""
+    retry: int = 0
+    on: dict[str, str] = field(default_factory=default_on)
+    """outcome → target, defaults filled in."""
+    children: list[Step] = field(default_factory=list)
+
+    @property
+    def is_sequence(self) -> bool:
+        return self.behavior is None
+
+    @property
+    def path_str(self) -> str:
+        """``"approach/fly_0"``: the step's state path in the compiled machine."""
+        return "/".join(self.path)
+
+    def walk(self) -> Iterable[Step]:
+        """This step and all steps below it, depth first."""
+        yield self
+        for c in self.children:
+            yield from c.walk()
+
+
+@dataclass(eq=False)
+class Mission:
+    """A checked mission file."""
+
+    name: str
+    steps: list[Step]
+    file: str = "<mission>"
+    description: str = ""
+    world: str = DEFAULT_WORLD
+    world_params: dict[str, Any] = field(default_factory=dict)
+    robot_overrides: dict[str, Any] = field(default_factory=dict)
+    robot: RobotParams | None = None
+    """The default robot parameters with ``robot_overrides`` applied."""
+    params: dict[str, Any] = field(default_factory=dict)
+    """After ``--set`` overrides."""
+    on_failure: str = "safe"
+    """'safe', 'none' or 'steps' (then ``fallback`` holds them)."""
+    fallback: list[Step] = field(default_factory=list)
+    """Steps run after ``fail``/``abort`` (for 'safe': one SafeStop step); empty for 'none'."""
+    line: int = 1
+    col: int = 1
+
+    def walk(self) -> Iterable[Step]:
+        """Every step of the mission and its fallback, depth first."""
+        for s in [*self.steps, *self.fallback]:
+            yield from s.walk()
+
+
+def hint(word: str, choices: Iterable[str]) -> str:
+    """"; did you mean 'x'?" when a close match exists, else ""."""
+    match = difflib.get_close_matches(word, list(choices), n=1, cutoff=0.6)
+    return f"; did you mean '{match[0]}'?" if match else ""
+
+
+def _from_plain(value: Any, line: int, col: int) -> Node:
+    if isinstance(value, dict):
+        n = Node("map", {}, line, col)
+        for k, v in value.items():
+            n.value[str(k)] = _from_plain(v, line, col)
+            n.keys[str(k)] = (line, col)
+        return n
+    if isinstance(value, list):
+        return Node("seq", [_from_plain(v, line, col) for v in value], line, col)
+    return scalar(value, line, col)
+
+
+_REF = re.compile(r"\$\$|\$\{([^}]*)\}|\$\{")
+
+
+class _Checker:
+    """Walks the located YAML tree, collecting errors."""
+
+    def __init__(self, file: str, behaviors: Mapping[str, type[Behavior]]) -> None:
+        self.file = file
+        self.behaviors = behaviors
+        self.errors: list[MissionError] = []
+        self.bad_refs: set[int] = set()
+        """ids of nodes whose ``${...}`` failed (reported once, not again by pydantic)."""
+
+    def err(self, where: Node | tuple[int, int] | None, message: str) -> None:
+        if where is None:
+            line, col = 0, 0
+        elif isinstance(where, Node):
+            line, col = where.line, where.col
+        else:
+            line, col = where
+        self.errors.append(MissionError(message, self.file, line, col))
+
+    # ---- parameters -----------------------------------------------------------------------
+
+    def substitute(self, node: Node, params: dict[str, Any]) -> Node:
+        """A copy of ``node`` with every ``${name}`` replaced (``$$`` is a literal ``$``)."""
+        if node.kind == "map":
+            out = Node("map", {}, node.line, node.col, dict(node.keys))
+            out.value = {k: self.substitute(v, params) for k, v in node.value.items()}
+            return out
+        if node.kind == "seq":
+            return Node("seq", [self.substitute(v, params) for v in node.value], node.line, node.col)
+        if not isinstance(node.value, str) or "$" not in node.value:
+            return node
+        text = node.value
+        whole = re.fullmatch(r"\$\{([^}]*)\}", text)
+        if whole:
+            name = whole.group(1).strip()
+            if self._check_ref(node, name, params):
+                return _from_plain(params[name], node.line, node.col)
+            self.bad_refs.add(id(node))
+            return node
+        parts: list[str] = []
+        pos = 0
+        for m in _REF.finditer(text):
+            parts.append(text[pos:m.start()])
+            pos = m.end()
+            if m.group(0) == "$$":
+                parts.append("$")
+            elif m.group(1) is None:
+                self.err(node, f"unclosed parameter reference in '{text}' (write '${{name}}', or '$$' for '$')")
+                self.bad_refs.add(id(node))
+                return node
+            else:
+                name = m.group(1).strip()
+                if not self._check_ref(node, name, params):
+                    self.bad_refs.add(id(node))
+                    return node
+                parts.append(str(params[name]))
+        parts.append(text[pos:])
+        return scalar("".join(parts), node.line, node.col)
+
+    def _check_ref(self, node: Node, name: str, params: dict[str, Any]) -> bool:
+        if not PARAM_NAME.fullmatch(name):
+            self.err(node, f"bad parameter reference '${{{name}}}' (a name is letters, digits and '_')")
+            return False
+        if name not in params:
+            known = ", ".join(sorted(params)) or "none"
+            self.err(node, f"undefined parameter '{name}'{hint(name, params)} (params: {known})")
+            return False
+        return True
+
+    def read_params(self, node: Node | None, overrides: Mapping[str, str]) -> dict[str, Any]:
+        params: dict[str, Any] = {}
+        if node is not None:
+            if node.kind != "map":
+                self.err(node, "'params' must be a mapping of name: value")
+            else:
+                for k, v in node.value.items():
+                    if not PARAM_NAME.fullmatch(k):
+                        self.err(node.key_pos(k), f"bad parameter name '{k}' (letters, digits and '_')")
+                    elif v.kind == "map":
+                        self.err(v, f"parameter '{k}' must be a scalar or a list, not a mapping")
+                    else:
+                        params[k] = plain(v)
+        for key, raw in overrides.items():
+            if key not in params:
+                known = ", ".join(sorted(params)) or "none"
+                self.err(None, f"--set {key}: the mission has no parameter '{key}'{hint(key, params)} "
+                               f"(params: {known})")
+                continue
+            try:
+                value = yaml.safe_load(raw) if raw.strip() else ""
+            except yaml.YAMLError as e:
+                self.err(None, f"--set {key}={raw}: not a YAML value ({e})")
+                continue
+            if isinstance(value, dict):
+                self.err(None, f"--set {key}={raw}: give a scalar or a list, not a mapping")
+                continue
+            params[key] = value
+        return params
+
+    # ---- pydantic errors back to positions -------------------------------------------------
+
+    def validation_errors(self, err: ValidationError, node: Node, prefix: str,
+                          model: type[BaseModel] | None = None, noun: str = "key") -> None:
+        for e in err.errors():
+            loc = tuple(e["loc"])
+            etype = e["type"]
+            extra = etype == "extra_forbidden" and bool(loc)
+            target, walked, rest = _walk(node, loc[:-1] if extra else loc)
+            if id(target) in self.bad_refs:
+                continue
+            path = ".".join(walked)
+            if extra and not rest:
+                key = str(loc[-1])
+                pos = target.key_pos(key) if target.kind == "map" else (target.line, target.col)
+                fields = _fields_at(model, loc[:-1]) if model else []
+                self.err(pos, f"{prefix}unknown {noun} '{key}'{hint(key, fields)}"
+                              + (f" (known: {', '.join(fields)})" if fields and not hint(key, fields) else ""))
+            elif etype == "missing":
+                self.err(target, f"{prefix}missing {noun} '{'.'.join(str(p) for p in loc)}'")
+            else:
+                msg = e["msg"].removeprefix("Value error, ")
+                where = f"'{path}': " if path else ""
+                got = "" if etype.startswith("value_error") or not walked else f" (got {e['input']!r})"
+                self.err(target, f"{prefix}{where}{msg}{got}")
+
+    # ---- steps -------------------------------------------------------------------------------
+
+    def steps(self, node: Node | None, parent: tuple[str, ...], where: str) -> list[Step]:
+        if node is None:
+            return []
+        if node.kind != "seq":
+            self.err(node, f"{where} must be a list of steps")
+            return []
+        if not node.value:
+            self.err(node, f"{where}: the list is empty; give at least one step")
+            return []
+        pairs: list[tuple[Step, Node]] = []
+        names: dict[str, Step] = {}
+        for index, item in enumerate(node.value):
+            step = self.step(item, index, parent)
+            if step is None:
+                continue
+            if step.name in names:
+                seq_body = item.get(SEQUENCE)
+                pos = item.get("name") or (seq_body.get("name") if seq_body else None) or item
+                self.err(pos, f"duplicate step name '{step.name}' (first at line {names[step.name].line})")
+                continue
+            names[step.name] = step
+            pairs.append((step, item))
+        # 'on' targets can only be checked once the sibling names are known.
+        for _step, item in pairs:
+            on = item.get("on")
+            if on is None or on.kind != "map":
+                continue
+            for outcome, tnode in on.value.items():
+                target = tnode.value
+                if outcome not in OUTCOMES or not isinstance(target, str):
+                    continue
+                if target not in names and target not in KEYWORD_TARGETS:
+                    choices = [*names, *KEYWORD_TARGETS]
+                    self.err(tnode, f"unknown target '{target}' for '{outcome}'{hint(target, choices)} "
+                                    f"(a sibling step's name, or one of {', '.join(KEYWORD_TARGETS)})")
+        out = [s for s, _ in pairs]
+        return out
+
+    def step(self, item: Node, index: int, parent: tuple[str, ...]) -> Step | None:
+        if item.kind != "map":
+            self.err(item, "a step is a mapping with one behaviour key, e.g. '- wait: {seconds: 1}'")
+            return None
+        known = [*self.behaviors, SEQUENCE]
+        behaviour_keys = [k for k in item.value if k not in COMMON_KEYS]
+        found = [k for k in behaviour_keys if k in known]
+        ok = True
+        for k in behaviour_keys:
+            if k in found:
+                continue
+            ok = False
+            common = hint(k, COMMON_KEYS)
+            if common and (found or not hint(k, known)):
+                self.err(item.key_pos(k), f"unknown step key '{k}'{common}")
+            else:
+                h = hint(k, known)
+                self.err(item.key_pos(k), f"unknown behaviour '{k}'{h}"
+                                          + ("" if h else f" (behaviours: {', '.join(known)})"))
+        if len(found) > 1:
+            self.err(item.key_pos(found[1]),
+                     f"a step has exactly one behaviour; this one has {' and '.join(repr(f) for f in found)}")
+            return None
+        if not found:
+            if ok:
+                self.err(item, f"a step needs a behaviour key (one of: {', '.join(known)})")
+            return None
+        key = found[0]
+        body = item.value[key]
+        name = f"{key}_{index}"
+        name_node = item.get("name")
+        if key == SEQUENCE and body.kind == "map" and "name" in body.value:
+            if name_node is not None:
+                self.err(name_node, "the sequence is named twice: give 'name' in the step or in 'sequence'")
+            name_node = body.value["name"]
+        if name_node is not None:
+            if not isinstance(name_node.value, str) or not STEP_NAME.fullmatch(name_node.value):
+                self.err(name_node, f"bad step name {name_node.value!r} (letters, digits and '_', "
+                                    "not starting with a digit)")
+            elif name_node.value in RESERVED_NAMES:
+                self.err(name_node, f"'{name_node.value}' is reserved; choose another step name")
+            else:
+                name = name_node.value
+        path = (*parent, name)
+        step = Step(name=name, key=key, behavior=None, args=None, line=item.line, col=item.col, path=path)
+        self.common(item, step)
+        if key == SEQUENCE:
+            self.sequence(body, step)
+        else:
+            self.behaviour_args(body, step)
+        return step
+
+    def common(self, item: Node, step: Step) -> None:
+        t, r, on = (n if n is None or id(n) not in self.bad_refs else None
+                    for n in (item.get("timeout"), item.get("retry"), item.get("on")))
+        if t is not None:
+            if isinstance(t.value, bool) or not isinstance(t.value, (int, float)) or not t.value > 0:
+                self.err(t, f"'timeout' must be a positive number of seconds (got {t.value!r})")
+            else:
+                step.timeout = float(t.value)
+        if r is not None:
+            if isinstance(r.value, bool) or not isinstance(r.value, int) or r.value < 0:
+                self.err(r, f"'retry' must be a whole number >= 0 (got {r.value!r})")
+            else:
+                step.retry = r.value
+        if on is not None:
+            if on.kind != "map":
+                self.err(on, f"'on' must be a mapping of outcome: target (outcomes: {', '.join(OUTCOMES)})")
+                return
+            for outcome, tnode in on.value.items():
+                if outcome not in OUTCOMES:
+                    h = hint(outcome, OUTCOMES)
+                    self.err(on.key_pos(outcome), f"unknown outcome '{outcome}'{h}"
+                                                  + ("" if h else f" (outcomes: {', '.join(OUTCOMES)})"))
+                elif not isinstance(tnode.value, str):
+                    self.err(tnode, f"the target of '{outcome}' must be a step name or one of "
+                                    f"{', '.join(KEYWORD_TARGETS)} (got {tnode.value!r})")
+                else:
+                    step.on[outcome] = tnode.value
+
+    def sequence(self, body: Node, step: Step) -> None:
+        if body.kind != "map":
+            self.err(body, "'sequence' takes a mapping: {name: ..., steps: [...]}")
+            return
+        for k in body.value:
+            if k not in ("name", "steps"):
+                self.err(body.key_pos(k), f"unknown key '{k}' in 'sequence'{hint(k, ('name', 'steps'))} "
+                                          "(a sequence has 'name' and 'steps')")
+        if "steps" not in body.value:
+            self.err(body, "'sequence' needs 'steps'")
+            return
+        step.children = self.steps(body.value["steps"], step.path, f"the steps of sequence '{step.name}'")
+
+    def behaviour_args(self, body: Node, step: Step) -> None:
+        cls = self.behaviors[step.key]
+        step.behavior = cls
+        if body.kind == "scalar" and body.value is None:
+            body = Node("map", {}, body.line, body.col)
+        if body.kind != "map":
+            self.err(body, f"the arguments of '{step.key}' must be a mapping, e.g. '{step.key}: {{...}}'")
+            return
+        try:
+            step.args = cls.Args.model_validate(plain(body))
+        except ValidationError as e:
+            self.validation_errors(e, body, f"{step.key}: ", cls.Args, "argument")
+
+
+def _walk(node: Node, loc: tuple[Any, ...]) -> tuple[Node, list[str], tuple[Any, ...]]:
+    """The deepest node along pydantic's ``loc``, the path walked ("to[2]" style) and the rest."""
+    target = node
+    walked: list[str] = []
+    for i, part in enumerate(loc):
+        if target.kind == "map" and isinstance(part, str) and part in target.value:
+            target = target.value[part]
+            walked.append(part)
+        elif target.kind == "seq" and isinstance(part, int) and 0 <= part < len(target.value):
+            target = target.value[part]
+            if walked:
+                walked[-1] += f"[{part}]"
+            else:
+                walked.append(f"[{part}]")
+        else:
+            return target, walked, loc[i:]
+    return target, walked, ()
+
+
+def _fields_at(model: type[BaseModel] | None, loc: tuple[Any, ...]) -> list[str]:
+    """Field names of the (nested) pydantic model at ``loc``, for hints."""
+    for part in loc:
+        if model is None or not isinstance(part, str) or part not in model.model_fields:
+            return []
+        ann = model.model_fields[part].annotation
+        model = ann if isinstance(ann, type) and issubclass(ann, BaseModel) else None
+    return list(model.model_fields) if model else []
+
+
+def load_mission(path: str | Path, overrides: Mapping[str, str] | None = None, *,
+                 text: str | None = None,
+                 behaviors: Mapping[str, type[Behavior]] | None = None) -> Mission:
+    """Read and check a mission file; raises :class:`MissionInvalid` listing every problem.
+
+    ``overrides`` are ``--set KEY=VALUE`` pairs (VALUE is YAML). ``text`` replaces reading ``path``
+    (which then only names the file in errors). ``behaviors`` replaces the registry (tests).
+    """
+    from aerohumanoid.behaviors.registry import BEHAVIORS
+    from aerohumanoid.mission.flow import check_flow
+
+    file = str(path)
+    if text is None:
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as e:
+            raise MissionInvalid([MissionError(f"cannot read the file: {e.strerror or e}", file)]) from None
+        except UnicodeDecodeError:
+            raise MissionInvalid([MissionError("the file is not UTF-8 text", file)]) from None
+    root = load_nodes(text, file)
+    c = _Checker(file, behaviors if behaviors is not None else BEHAVIORS)
+    if root.kind != "map":
+        c.err(root, "a mission file is a mapping with at least 'mission' and 'steps'")
+        raise MissionInvalid(c.errors)
+    for k in root.value:
+        if k not in TOP_KEYS:
+            c.err(root.key_pos(k), f"unknown top-level key '{k}'{hint(k, TOP_KEYS)}"
+                                   + ("" if hint(k, TOP_KEYS) else f" (keys: {', '.join(TOP_KEYS)})"))
+    params = c.read_params(root.get("params"), overrides or {})
+    doc = {k: (v if k == "params" else c.substitute(v, params)) for k, v in root.value.items()}
+
+    m = Mission(name="", steps=[], file=file, params=params)
+    name = doc.get("mission")
+    if name is None:
+        c.err((1, 1), "missing 'mission: <name>' (the mission's name, [a-z][a-z0-9_]*)")
+    elif not isinstance(name.value, str) or not MISSION_NAME.fullmatch(name.value):
+        c.err(name, f"bad mission name {name.value!r}: use [a-z][a-z0-9_]* (lower case, digits, '_')")
+    else:
+        m.name = name.value
+    desc = doc.get("description")
+    if desc is not None:
+        if not isinstance(desc.value, str):
+            c.err(desc, "'description' must be text")
+        else:
+            m.description = desc.value
+
+    _check_world(c, m, doc.get("world"), doc.get("world_params"))
+    _check_robot(c, m, doc.get("robot"))
+
+    steps = doc.get("steps")
+    if steps is None:
+        c.err((1, 1), "missing 'steps: [...]' (the mission's steps)")
+    m.steps = c.steps(steps, (), "'steps'")
+    _check_on_failure(c, m, doc.get("on_failure"))
+    if m.steps:
+        c.errors.extend(check_flow(m))
+    if c.errors:
+        raise MissionInvalid(c.errors)
+    return m
+
+
+def _check_world(c: _Checker, m: Mission, world: Node | None, wparams: Node | None) -> None:
+    from aerohumanoid.worlds.specs import WORLD_PARAMS, check_world
+
+    if world is not None:
+        if not isinstance(world.value, str):
+            c.err(world, f"'world' must be a world's name (worlds: {', '.join(WORLD_PARAMS)})")
+            return
+        m.world = world.value
+    if wparams is not None and wparams.kind != "map":
+        c.err(wparams, "'world_params' must be a mapping")
+        return
+    m.world_params = plain(wparams) or {}
+    try:
+        check_world(m.world, m.world_params)
+    except KeyError:
+        h = hint(m.world, WORLD_PARAMS)
+        c.err(world or (1, 1), f"unknown world '{m.world}'{h} (worlds: {', '.join(WORLD_PARAMS)})")
+    except ValidationError as e:
+        c.validation_errors(e, wparams or world or Node("map", {}, 1, 1), "world_params: ",
+                            WORLD_PARAMS[m.world])
+
+
+def _check_robot(c: _Checker, m: Mission, robot: Node | None) -> None:
+    base = load_robot_params()
+    m.robot = base
+    if robot is None:
+        return
+    if robot.kind != "map":
+        c.err(robot, "'robot' must be a mapping of parameter overrides, e.g. {payload_mass: 0.1}")
+        return
+    m.robot_overrides = plain(robot)
+    try:
+        m.robot = base.with_overrides(m.robot_overrides)
+    except ValidationError as e:
+        c.validation_errors(e, robot, "robot: ", RobotParams, "parameter")
+
+
+def _check_on_failure(c: _Checker, m: Mission, node: Node | None) -> None:
+    from aerohumanoid.behaviors.safe import SafeStop
+
+    if node is None or node.value == "safe":
+        m.on_failure = "safe"
+        line, col = (node.line, node.col) if node else (m.line, m.col)
+        m.fallback = [Step(name="safe_stop", key=SafeStop.name, behavior=SafeStop, args=SafeStop.Args(),
+                           line=line, col=col, path=("fallback", "safe_stop"),
+                           on={"succeeded": "next", "failed": "fail", "timeout": "fail", "aborted": "fail"})]
+    elif node.value == "none":
+        m.on_failure = "none"
+    elif node.kind == "seq":
+        m.on_failure = "steps"
+        m.fallback = c.steps(node, ("fallback",), "'on_failure'")
+    else:
+        c.err(node, f"'on_failure' must be 'safe', 'none' or a list of steps (got {node.value!r})")

@@ -1,0 +1,109 @@
+"""Run metrics (DESIGN §4), fed one log row per control tick; behaviours see it as ``ctx.metrics``.
+
+Behaviours label what the robot is doing by setting ``ctx.metrics.segment`` (e.g. ``"hover"`` while
+holding a point; None otherwise); the runner clears it at the end of each step. Hover metrics are
+computed over the rows logged in ``"hover"`` segments. Other metrics a behaviour knows itself:
+
+- ``put(name, value)``: set it (e.g. ``placement_error``, m);
+- ``put_max(name, value)``: keep the largest (e.g. ``drive_max_speed``, m/s);
+- ``sample(name, value)``: collect samples, reported as their RMS (e.g. ``contact_rms_error``, N);
+  ``sample(name, value, reduce="mean")`` reports their mean (e.g. ``walk_speed``, m/s).
+"""
+
+from __future__ import annotations
+
+import math
+from collections import defaultdict
+from collections.abc import Mapping
+from typing import Any, Literal
+
+HOVER = "hover"
+_AXES = ("x", "y", "z")
+_ANGLES = ("roll", "pitch", "yaw")
+Reduce = Literal["rms", "mean", "max"]
+
+
+def wrap_angle(a: float) -> float:
+    """rad, ``a`` wrapped to [-π, π)."""
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _num(row: Mapping[str, Any], key: str) -> float | None:
+    v = row.get(key)
+    if isinstance(v, bool) or v is None or v == "":
+        return None
+    try:
+        f = float(v)
+    except (TypeError, ValueError):
+        return None
+    return f if math.isfinite(f) else None
+
+
+class MetricsRecorder:
+    """Accumulates metrics over a run; :meth:`summary` gives the report's ``metrics``."""
+
+    def __init__(self) -> None:
+        self.segment: str | None = None
+        """Label of what the robot is doing now (set by behaviours; ``"hover"`` counts for hover)."""
+        self.behavior: str | None = None
+        """Name of the behaviour being ticked (set by the runner)."""
+        self._values: dict[str, Any] = {}
+        self._samples: dict[str, tuple[Reduce, list[float]]] = {}
+        self._hover_pos: list[tuple[float, float, float]] = []
+        self._hover_att: list[tuple[float, float, float]] = []
+        self._thrust: dict[str, list[float]] = defaultdict(lambda: [0.0, 0.0])  # behaviour → [sum, n]
+
+    # ---- for behaviours --------------------------------------------------------------------
+
+    def put(self, name: str, value: Any) -> None:
+        """Set metric ``name`` (JSON-able value, SI units)."""
+        self._values[name] = value
+
+    def put_max(self, name: str, value: float) -> None:
+        """Keep the largest ``value`` seen for metric ``name``."""
+        old = self._values.get(name)
+        self._values[name] = float(value) if old is None else max(float(old), float(value))
+
+    def sample(self, name: str, value: float, reduce: Reduce = "rms") -> None:
+        """Add a sample to metric ``name``, reported reduced by ``reduce`` (rms, mean or max)."""
+        kind, values = self._samples.setdefault(name, (reduce, []))
+        values.append(float(value))
+
+    # ---- for the runner --------------------------------------------------------------------
+
+    def add_row(self, row: Mapping[str, Any]) -> None:
+        """Feed one log row (DESIGN §4 columns; missing or blank columns are skipped)."""
+        if self.segment == HOVER:
+            pos = [_num(row, f"{a}_des") for a in _AXES], [_num(row, a) for a in _AXES]
+            if None not in pos[0] and None not in pos[1]:
+                self._hover_pos.append(tuple(d - a for d, a in zip(*pos, strict=True)))  # type: ignore[operator]
+            att = [_num(row, f"{a}_des") for a in _ANGLES], [_num(row, a) for a in _ANGLES]
+            if None not in att[0] and None not in att[1]:
+                self._hover_att.append(tuple(wrap_angle(d - a) for d, a in zip(*att, strict=True)))  # type: ignore[operator]
+        thrusts = [_num(row, f"thrust_{i}") for i in (1, 2, 3)]
+        if self.behavior and None not in thrusts:
+            acc = self._thrust[self.behavior]
+            acc[0] += sum(thrusts)  # type: ignore[arg-type]
+            acc[1] += 1
+
+    def summary(self) -> dict[str, Any]:
+        """Metric name → value (lists are per axis: [x, y, z] m or [roll, pitch, yaw] rad)."""
+        out: dict[str, Any] = {}
+        for prefix, errs in (("position", self._hover_pos), ("attitude", self._hover_att)):
+            if errs:
+                cols = list(zip(*errs, strict=True))
+                out[f"hover_rms_{prefix}"] = [math.sqrt(sum(e * e for e in c) / len(c)) for c in cols]
+                out[f"hover_max_{prefix}"] = [max(abs(e) for e in c) for c in cols]
+        if self._thrust:
+            out["mean_total_thrust"] = {b: s / n for b, (s, n) in self._thrust.items() if n}
+        for name, (kind, values) in self._samples.items():
+            if not values:
+                continue
+            if kind == "rms":
+                out[name] = math.sqrt(sum(v * v for v in values) / len(values))
+            elif kind == "mean":
+                out[name] = sum(values) / len(values)
+            else:
+                out[name] = max(values)
+        out.update(self._values)
+        return out

@@ -1,0 +1,220 @@
+"""The ``mission`` command: exit codes, messages without tracebacks, outputs."""
+
+from __future__ import annotations
+
+import json
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import stub_robot
+from stub_robot import StubRobot
+
+import aerohumanoid.worlds
+from aerohumanoid.mission.cli import main
+
+FIX = Path(__file__).parent / "fixtures"
+
+
+@pytest.fixture
+def stub_world(monkeypatch):
+    """``mission run`` builds a StubRobot instead of a PyBullet world; returns the calls made."""
+    calls = []
+
+    def create(world, world_params, params, seed=0, gui=False):
+        robot = StubRobot(params)
+        calls.append({"world": world, "world_params": world_params, "params": params, "seed": seed,
+                      "gui": gui, "robot": robot})
+        return robot
+
+    monkeypatch.setattr(aerohumanoid.worlds, "create", create)
+    stub_robot.reset()
+    return calls
+
+
+def write(tmp_path: Path, text: str, name: str = "m.yaml") -> str:
+    p = tmp_path / name
+    p.write_text(text)
+    return str(p)
+
+
+WAIT = "mission: waiter\nparams: {s: 0.2}\nsteps:\n  - wait: {seconds: '${s}'}\n"
+
+
+def test_validate_exit_codes_and_messages(capsys):
+    assert main(["validate", str(FIX / "valid_full.yaml"), str(FIX / "valid_min.yaml")]) == 0
+    out = capsys.readouterr().out
+    assert "valid_full.yaml: ok" in out and "valid_min.yaml: ok" in out
+    assert main(["validate", str(FIX / "valid_min.yaml"), str(FIX / "many_errors.yaml")]) == 2
+    err = capsys.readouterr().err.splitlines()
+    assert len(err) == 13
+    assert err[0] == f"{FIX / 'many_errors.yaml'}:1:10: error: bad mission name 'Bad-Name': use " \
+                     "[a-z][a-z0-9_]* (lower case, digits, '_')"
+    assert all(": error: " in line for line in err)
+
+
+def test_validate_notes_unimplemented_and_missing_file(capsys, tmp_path):
+    assert main(["validate", str(FIX / "valid_unimplemented.yaml")]) == 0
+    assert "4:5: note: behaviour 'walk' is not implemented yet" in capsys.readouterr().out
+    assert main(["validate", str(tmp_path / "missing.yaml")]) == 2
+    assert "cannot read the file" in capsys.readouterr().err
+
+
+def test_validate_via_the_console_script():
+    exe = shutil.which("mission")
+    cmd = [exe] if exe else [sys.executable, "-m", "aerohumanoid.mission.cli"]
+    ok = subprocess.run([*cmd, "validate", str(FIX / "valid_min.yaml")], capture_output=True, text=True)
+    assert ok.returncode == 0, ok.stderr
+    bad = subprocess.run([*cmd, "validate", str(FIX / "python_tag.yaml")], capture_output=True, text=True)
+    assert bad.returncode == 2
+    assert "python_tag.yaml:3:11: error: tag '!!python/object/apply:os.system'" in bad.stderr
+    assert "Traceback" not in bad.stderr
+
+
+def test_run_succeeds_with_default_paths(tmp_path, monkeypatch, capsys, stub_world):
+    monkeypatch.chdir(tmp_path)
+    assert main(["run", write(tmp_path, WAIT), "--seed", "7"]) == 0
+    out = capsys.readouterr().out
+    reports = list((tmp_path / "runs").glob("waiter-*.json"))
+    logs = list((tmp_path / "runs").glob("waiter-*.csv"))
+    assert len(reports) == 1 and len(logs) == 1
+    assert f"report: runs/{reports[0].name}" in out and f"log: runs/{logs[0].name}" in out
+    assert "[    0.00 s] wait_0" in out and "succeeded" in out
+    assert json.loads(reports[0].read_text())["outcome"] == "succeeded"
+    (call,) = stub_world
+    assert call["world"] == "flat" and call["seed"] == 7 and call["gui"] is False
+    assert call["robot"].closed
+
+
+def test_run_set_report_and_log_paths(tmp_path, capsys, stub_world):
+    rep, log = tmp_path / "out" / "r.json", tmp_path / "out" / "l.csv"
+    assert main(["run", write(tmp_path, WAIT), "--set", "s=0.5", "--report", str(rep), "--log", str(log)]) == 0
+    report = json.loads(rep.read_text())
+    assert report["params"] == {"s": 0.5}
+    assert report["steps"][0]["end"] == pytest.approx(0.49)
+    assert log.read_text().startswith("t,state,mode,")
+
+
+def test_run_failed_and_aborted_exit_1(tmp_path, capsys, stub_world, monkeypatch):
+    failing = "mission: f\nsteps:\n  - wait: {seconds: 1}\n    timeout: 0.1\n"
+    code = main(["run", write(tmp_path, failing), "--report", str(tmp_path / "r.json"),
+                 "--log", str(tmp_path / "l.csv")])
+    assert code == 1
+    assert json.loads((tmp_path / "r.json").read_text())["outcome"] == "failed"
+
+    def interrupt(robot):
+        if robot.ticks == 3:
+            raise KeyboardInterrupt
+
+    monkeypatch.setattr(StubRobot, "step", _step_then(interrupt))
+    code = main(["run", write(tmp_path, WAIT), "--report", str(tmp_path / "a.json"),
+                 "--log", str(tmp_path / "a.csv")])
+    assert code == 1
+    assert json.loads((tmp_path / "a.json").read_text())["outcome"] == "aborted"
+    assert "aborted" in capsys.readouterr().out
+
+
+def _step_then(hook):
+    original = StubRobot.step
+
+    def step(self):
+        original(self)
+        hook(self)
+
+    return step
+
+
+def test_run_refuses_invalid_and_unimplemented_before_creating_the_world(tmp_path, capsys, stub_world):
+    assert main(["run", str(FIX / "many_errors.yaml")]) == 2
+    assert main(["run", str(FIX / "valid_unimplemented.yaml")]) == 2
+    err = capsys.readouterr().err
+    assert f"{FIX / 'valid_unimplemented.yaml'}:4:5: error: behaviour 'walk' is not implemented yet" in err
+    assert stub_world == []
+    assert main(["run", write(tmp_path, WAIT), "--set", "nope"]) == 2
+    assert main(["run", write(tmp_path, WAIT), "--set", "x=1"]) == 2
+    assert "no parameter 'x'" in capsys.readouterr().err
+
+
+def test_run_reports_a_world_that_cannot_be_created(tmp_path, capsys, monkeypatch):
+    def create(*a, **k):
+        raise RuntimeError("no display")
+
+    monkeypatch.setattr(aerohumanoid.worlds, "create", create)
+    assert main(["run", write(tmp_path, WAIT)]) == 1
+    err = capsys.readouterr().err
+    assert "cannot create world 'flat': RuntimeError: no display" in err and "Traceback" not in err
+
+
+def test_graph_formats(tmp_path, capsys, monkeypatch):
+    assert main(["graph", str(FIX / "valid_full.yaml")]) == 0
+    mmd = capsys.readouterr().out
+    assert mmd.splitlines()[3] == "stateDiagram-v2"
+    assert "state patrol {" in mmd and "patrol__fly_0 --> patrol__rest : succeeded" in mmd
+    assert "state patrol__fly_0 {" in mmd  # phases nested
+    assert main(["graph", str(FIX / "valid_full.yaml"), "-o", str(tmp_path / "g.dot")]) == 0
+    dot = (tmp_path / "g.dot").read_text()
+    assert dot.startswith('digraph "full_demo"') and 'subgraph "cluster_patrol"' in dot
+    assert main(["graph", str(FIX / "valid_full.yaml"), "-o", str(tmp_path / "g.mmd")]) == 0
+    assert (tmp_path / "g.mmd").read_text() == mmd
+    monkeypatch.setattr(shutil, "which", lambda name: None)
+    assert main(["graph", str(FIX / "valid_full.yaml"), "-o", str(tmp_path / "g.svg")]) == 2
+    assert "needs Graphviz's 'dot' on PATH" in capsys.readouterr().err
+    assert main(["graph", str(FIX / "valid_full.yaml"), "-o", str(tmp_path / "g.txt")]) == 2
+    assert "unknown diagram format '.txt'" in capsys.readouterr().err
+    assert main(["graph", str(FIX / "modes.yaml")]) == 2
+
+
+@pytest.mark.skipif(shutil.which("dot") is None, reason="Graphviz not installed")
+def test_graph_svg_with_graphviz(tmp_path):
+    assert main(["graph", str(FIX / "valid_full.yaml"), "-o", str(tmp_path / "g.svg")]) == 0
+    assert "<svg" in (tmp_path / "g.svg").read_text()
+
+
+def test_behaviors_lists_args_units_needs_and_pending(capsys):
+    assert main(["behaviors"]) == 0
+    out = capsys.readouterr().out
+    assert "fly\n" in out and "needs: mode air" in out
+    assert "speed: number [m/s], default 0.3" in out
+    assert "phases: travel → settle → hover" in out
+    assert "walk   [not implemented yet]" in out
+    assert "to: air|leg|wheel, required" in out
+
+
+def test_schema_is_json_with_one_of_behaviours(capsys):
+    assert main(["schema"]) == 0
+    schema = json.loads(capsys.readouterr().out)
+    kinds = schema["$defs"]["step"]["oneOf"]
+    titles = {k["title"] for k in kinds}
+    assert {"fly", "transform", "wait", "sequence"} <= titles
+    assert schema["required"] == ["mission", "steps"]
+    fly = next(k for k in kinds if k["title"] == "fly")
+    assert fly["required"] == ["fly"] and fly["additionalProperties"] is False
+
+
+def test_plot_writes_png_and_refuses_bad_logs(tmp_path, capsys, stub_world):
+    log = tmp_path / "l.csv"
+    assert main(["run", write(tmp_path, WAIT), "--log", str(log), "--report", str(tmp_path / "r.json")]) == 0
+    assert main(["plot", str(log), "-o", str(tmp_path / "p.png")]) == 0
+    assert (tmp_path / "p.png").read_bytes()[:4] == b"\x89PNG"
+    capsys.readouterr()
+    assert main(["plot", str(tmp_path / "missing.csv")]) == 2
+    (tmp_path / "bad.csv").write_text("a,b\n1,2\n")
+    assert main(["plot", str(tmp_path / "bad.csv")]) == 2
+    assert "missing columns" in capsys.readouterr().err
+    lines = log.read_text().splitlines()
+    (tmp_path / "nan.csv").write_text(lines[0] + "\n" + lines[1].replace(",leg,", ",leg,oops", 1) + "\n")
+    assert main(["plot", str(tmp_path / "nan.csv")]) == 2
+    assert "column 'x': not a number" in capsys.readouterr().err
+    (tmp_path / "empty.csv").write_text("")
+    assert main(["plot", str(tmp_path / "empty.csv")]) == 2
+
+
+def test_usage_errors_exit_2(capsys):
+    assert main([]) == 2
+    assert main(["frobnicate"]) == 2
+    assert main(["run"]) == 2
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    assert "design" in out and "detect" in out

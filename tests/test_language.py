@@ -1,0 +1,293 @@
+"""The mission language: safe loading, every error with its FILE:LINE:COL, params, names, modes."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+from stub_robot import TEST_BEHAVIORS
+
+from aerohumanoid.behaviors.safe import SafeStop
+from aerohumanoid.control.types import Mode
+from aerohumanoid.mission.errors import MissionError, MissionInvalid
+from aerohumanoid.mission.language import load_mission
+
+FIX = Path(__file__).parent / "fixtures"
+
+
+def errors_of(name: str, **kw) -> list[MissionError]:
+    with pytest.raises(MissionInvalid) as ei:
+        load_mission(FIX / name, **kw)
+    return ei.value.errors
+
+
+def assert_errors(name: str, expected: list[tuple[int, int, str]], **kw) -> list[MissionError]:
+    """Exactly these errors, in this order: (line, col, a piece of the message)."""
+    errs = errors_of(name, **kw)
+    got = [(e.line, e.col, e.message) for e in errs]
+    assert len(got) == len(expected), "\n".join(str(e) for e in errs)
+    for (line, col, msg), (eline, ecol, piece) in zip(got, expected, strict=True):
+        assert (line, col) == (eline, ecol), (line, col, msg, piece)
+        assert piece in msg, (msg, piece)
+    for e in errs:
+        assert str(e).startswith(f"{FIX / name}:{e.line}:{e.col}: error: ")
+    return errs
+
+
+def text_errors(text: str, **kw) -> list[MissionError]:
+    with pytest.raises(MissionInvalid) as ei:
+        load_mission("inline.yaml", text=text, **kw)
+    return ei.value.errors
+
+
+# ---- safe loading ------------------------------------------------------------------------------
+
+
+def test_python_tags_are_refused_at_their_line_and_never_run(tmp_path, monkeypatch):
+    marker = Path("/tmp/mission_eng/pwned")  # what the fixture's command would create
+    marker.parent.mkdir(parents=True, exist_ok=True)
+    marker.unlink(missing_ok=True)
+    assert_errors("python_tag.yaml", [
+        (3, 11, "tag '!!python/object/apply:os.system' is not allowed"),
+        (4, 21, "tag '!!binary' is not allowed"),
+    ])
+    assert not marker.exists()
+
+
+def test_custom_tag_on_a_mapping_is_refused():
+    errs = text_errors("mission: x\nsteps:\n  - wait: !thing {seconds: 1}\n")
+    assert [(e.line, e.col) for e in errs] == [(3, 11)]
+    assert "tag '!thing' is not allowed" in errs[0].message
+
+
+def test_yaml_syntax_error_has_a_position():
+    (e,) = errors_of("yaml_syntax.yaml")
+    assert (e.line, e.col) == (4, 9)
+    assert e.message.startswith("YAML syntax:")
+
+
+def test_duplicate_keys_are_errors():
+    assert_errors("duplicate_keys.yaml", [
+        (5, 5, "duplicate key 'timeout' (first at line 4)"),
+        (6, 24, "duplicate key 'seconds' (first at line 6)"),
+    ])
+
+
+def test_merge_keys_and_non_string_keys_are_refused():
+    errs = text_errors("mission: x\nbase: &b {seconds: 1}\nsteps:\n  - wait: {<<: *b}\n  - wait: {[1]: 2}\n")
+    msgs = [(e.line, e.message) for e in errs]
+    assert (4, "merge keys ('<<') are not supported") in msgs
+    assert (5, "mapping keys must be plain strings") in msgs
+
+
+def test_empty_and_unreadable_files(tmp_path):
+    (e,) = text_errors("")
+    assert e.message == "the file is empty"
+    with pytest.raises(MissionInvalid) as ei:
+        load_mission(tmp_path / "nope.yaml")
+    assert "cannot read the file" in ei.value.errors[0].message
+    assert str(ei.value.errors[0]).startswith(f"{tmp_path / 'nope.yaml'}: error: ")
+
+
+def test_on_key_is_not_yaml_1_1_true():
+    m = load_mission("x.yaml", text="mission: x\nsteps:\n  - wait: {seconds: 1}\n    on: {failed: next}\n")
+    assert m.steps[0].on["failed"] == "next"
+
+
+# ---- every error, with all of a file's errors listed -------------------------------------------
+
+
+def test_many_errors_in_one_file_are_all_listed():
+    errs = assert_errors("many_errors.yaml", [
+        (1, 10, "bad mission name 'Bad-Name'"),
+        (2, 1, "unknown top-level key 'wrld'; did you mean 'world'?"),
+        (5, 5, "unknown behaviour 'flyy'; did you mean 'fly'?"),
+        (6, 5, "'fly' needs mode air, but the robot is in leg mode here (at the start)"),
+        (6, 22, "undefined parameter 'hh'; did you mean 'h'?"),
+        (6, 32, "fly: unknown argument 'sped'; did you mean 'speed'?"),
+        (7, 21, "transform: 'to': Input should be 'air', 'leg' or 'wheel' (got 'water')"),
+        (8, 5, "unknown step key 'timout'; did you mean 'timeout'?"),
+        (9, 21, "wait: 'seconds': Input should be greater than or equal to 0 (got -1)"),
+        (10, 10, "unknown outcome 'faild'; did you mean 'failed'?"),
+        (10, 31, "unknown target 'nowhere' for 'failed'"),
+        (11, 5, "'drive' needs mode wheel, but the robot is in leg mode here (after wait_3)"),
+        (11, 12, "drive: give 'distance' or 'to', not both"),
+    ])
+    assert str(MissionInvalid(errs)).count("\n") == len(errs) - 1
+
+
+def test_structure_errors():
+    assert_errors("structure.yaml", [
+        (2, 13, "'on_failure' must be 'safe', 'none' or a list of steps"),
+        (4, 5, "a step is a mapping with one behaviour key"),
+        (5, 5, "a step needs a behaviour key (one of: "),
+        (7, 5, "a step has exactly one behaviour; this one has 'wait' and 'fly'"),
+        (8, 11, "the arguments of 'wait' must be a mapping"),
+        (9, 11, "bad step name '3rd'"),
+        (11, 11, "'next' is reserved"),
+        (15, 11, "duplicate step name 'twin' (first at line 13)"),
+        (18, 14, "'timeout' must be a positive number of seconds (got -2)"),
+        (19, 12, "'retry' must be a whole number >= 0 (got 1.5)"),
+        (21, 9, "'on' must be a mapping of outcome: target"),
+        (23, 18, "the target of 'failed' must be a step name"),
+    ])
+
+
+def test_sequence_errors():
+    assert_errors("sequences.yaml", [
+        (3, 32, "the steps of sequence 'a': the list is empty"),
+        (3, 36, "unknown key 'extra' in 'sequence'"),
+        (4, 15, "'sequence' needs 'steps'"),
+        (5, 11, "the sequence is named twice"),
+        (7, 15, "'sequence' takes a mapping"),
+        (15, 33, "unknown target 'outer_step' for 'succeeded'"),  # targets are siblings only
+    ])
+
+
+def test_top_level_world_robot_and_params_errors():
+    assert_errors("top_level.yaml", [
+        (1, 1, "missing 'mission: <name>'"),
+        (1, 1, "missing 'steps: [...]'"),
+        (1, 14, "'description' must be text"),
+        (2, 8, "unknown world 'wal'"),
+        (3, 9, "robot: unknown parameter 'payload'; did you mean 'payload_mass'?"),
+        (3, 43, "robot: 'flight_unit.mass': Input should be greater than 0 (got -1)"),
+        (4, 10, "bad parameter name '1x'"),
+        (4, 34, "parameter 'nested' must be a scalar or a list"),
+        (5, 1, "unknown top-level key 'stepz'; did you mean 'steps'?"),
+    ])
+
+
+def test_empty_steps():
+    assert_errors("empty_steps.yaml", [(2, 8, "'steps': the list is empty")])
+
+
+def test_world_params_are_checked_by_the_world(monkeypatch):
+    errs = text_errors("mission: x\nworld: flat\nworld_params: {marker: 3}\nsteps:\n  - wait: {seconds: 1}\n")
+    assert [(e.line, e.col) for e in errs] == [(3, 16)]
+    assert errs[0].message.startswith("world_params: unknown key 'marker'")
+
+
+def test_missing_argument_and_bad_tuple_item():
+    errs = text_errors("mission: x\nsteps:\n  - transform: {to: air}\n  - fly: {speed: 1}\n"
+                       "  - fly: {to: [0, 0, high]}\n")
+    assert [(e.line, e.col) for e in errs] == [(4, 10), (5, 22)]
+    assert errs[0].message == "fly: missing argument 'to'"
+    assert "'to[2]'" in errs[1].message and "high" in errs[1].message
+
+
+def test_unknown_behaviour_without_close_match_lists_them():
+    (e,) = text_errors("mission: x\nsteps:\n  - zzzzqq: {}\n")
+    assert (e.line, e.col) == (3, 5)
+    assert "unknown behaviour 'zzzzqq' (behaviours: transform, fly" in e.message
+
+
+# ---- params ---------------------------------------------------------------------------------
+
+
+def test_params_errors():
+    assert_errors("params.yaml", [
+        (9, 34, "undefined parameter 'speed'"),
+        (13, 14, "unclosed parameter reference in '${bad'"),
+    ])
+
+
+def test_params_substitution_keeps_types_and_interpolates():
+    text = (FIX / "params.yaml").read_text().replace(', speed: "${speed}"', "").replace(
+        '    timeout: "${bad"\n', "")
+    m = load_mission("p.yaml", text=text)
+    assert m.steps[0].args.height == 1.2
+    assert m.steps[1].name == "fly_fast"
+    assert m.steps[1].args.to == (1.0, 0.5, 1.2)
+    assert m.steps[2].args.tolerance == 1.2
+    assert m.description == "cruise at 1.2 m, costs $5"
+
+
+def test_set_overrides_params_as_yaml_scalars():
+    text = "mission: x\nparams: {h: 1.0, n: 2}\nsteps:\n  - transform: {to: air, height: '${h}'}\n" \
+           "  - wait: {seconds: '${n}'}\n"
+    m = load_mission("x.yaml", {"h": "2.5", "n": "3"}, text=text)
+    assert m.steps[0].args.height == 2.5 and m.steps[1].args.seconds == 3
+    assert m.params == {"h": 2.5, "n": 3}
+    errs = text_errors(text, overrides={"hh": "1", "n": "abc"})
+    msgs = [e.message for e in errs]
+    assert "--set hh: the mission has no parameter 'hh'; did you mean 'h'?" in msgs[0]
+    assert any("wait: 'seconds'" in m and "'abc'" in m for m in msgs)
+    assert errs[0].line == 0 and str(errs[0]).startswith("inline.yaml: error: --set hh")
+
+
+def test_bad_reference_name():
+    (e,) = text_errors("mission: x\nparams: {a: 1}\nsteps:\n  - wait: {seconds: '${1a}'}\n")
+    assert (e.line, e.col) == (4, 21) and "bad parameter reference" in e.message
+
+
+# ---- names, nesting, defaults ----------------------------------------------------------------------
+
+
+def test_default_names_nesting_and_defaults():
+    m = load_mission(FIX / "valid_full.yaml")
+    assert [s.name for s in m.steps] == ["transform_0", "patrol", "fly_2", "land"]
+    patrol = m.steps[1]
+    assert patrol.is_sequence and patrol.timeout == 60.0
+    assert [c.path_str for c in patrol.children] == ["patrol/fly_0", "patrol/rest"]
+    assert patrol.children[0].retry == 1
+    assert m.steps[2].on == {"succeeded": "next", "failed": "land", "timeout": "fail", "aborted": "fail"}
+    assert (m.steps[0].line, m.steps[0].col) == (9, 5)
+    assert m.robot is not None and m.robot.payload_mass == 0.1
+    assert m.on_failure == "safe" and m.fallback[0].behavior is SafeStop
+
+
+def test_sequences_nest_to_any_depth():
+    text = ("mission: deep\nsteps:\n  - sequence:\n      name: a\n      steps:\n        - sequence:\n"
+            "            name: b\n            steps:\n              - sequence:\n                  steps:\n"
+            "                    - wait: {seconds: 1}\n")
+    m = load_mission("d.yaml", text=text)
+    leaf = m.steps[0].children[0].children[0].children[0]
+    assert leaf.path_str == "a/b/sequence_0/wait_0" and leaf.line == 11
+
+
+# ---- the static mode and holding check ----------------------------------------------------------
+
+
+def test_mode_and_holding_mismatches_at_their_lines():
+    assert_errors("modes.yaml", [
+        (3, 5, "'fly' needs mode air, but the robot is in leg mode here (at the start)"),
+        (6, 5, "'place_on_wall' needs a held object, but the hands are empty here (after fly_2)"),
+        (8, 5, "'pick' needs mode leg, but the robot is in wheel mode here (after transform_4)"),
+        (9, 5, "'pick' needs mode leg"),
+        (9, 5, "'pick' needs empty hands, but the robot holds 'plate' here (after pick_5)"),
+        (10, 5, "'walk' needs mode leg, but the robot is in wheel mode here (after pick_6)"),
+    ])
+
+
+def test_every_path_of_on_routing_is_checked():
+    # transform_0 --failed--> hop: hop may start in leg mode although the straight path is in air.
+    assert_errors("routing_modes.yaml", [
+        (6, 5, "'fly' needs mode air, but the robot is in leg mode here (after transform_0 ended early)"),
+    ])
+
+
+def test_fallback_steps_are_checked_from_every_failure_point():
+    assert_errors("fallback_modes.yaml", [(4, 5, "'fly' needs mode air")])
+
+
+def test_a_correct_mission_passes_and_holding_follows_pick():
+    text = ("mission: carry\nsteps:\n  - pick: {object: plate}\n  - transform: {to: air}\n"
+            "  - place_on_wall: {marker: 7}\n  - transform: {to: leg}\n  - pick: {object: plate}\n")
+    m = load_mission("c.yaml", text=text)
+    assert [s.key for s in m.steps] == ["pick", "transform", "place_on_wall", "transform", "pick"]
+
+
+def test_retry_path_is_followed_and_sequence_modes_propagate():
+    text = ("mission: r\nsteps:\n  - sequence:\n      name: up\n      steps:\n"
+            "        - transform: {to: air}\n  - fly: {to: [0, 0, 1]}\n  - script: {to_mode: leg}\n"
+            "    retry: 1\n  - fly: {to: [0, 0, 1]}\n")
+    errs = text_errors(text, behaviors=TEST_BEHAVIORS)
+    # the second fly follows a mode change to leg; the retry of script adds no new mode for script itself
+    assert [(e.line, e.message.split(",")[0]) for e in errs] == [(10, "'fly' needs mode air")]
+
+
+def test_leaves_mode_of_script_behaviour():
+    from stub_robot import Script
+
+    assert Script.leaves_mode(Script.Args(to_mode="air"), Mode.LEG) is Mode.AIR
