@@ -31,6 +31,8 @@ class FlightUnitParams(_Frozen):
     thrust_min: float = Field(ge=0)
     thrust_max: float = Field(gt=0)
     thrust_time_constant: float = Field(ge=0)
+    thrust_noise: float = Field(ge=0, description="1σ relative thrust fluctuation")
+    thrust_noise_time: float = Field(gt=0, description="s, its correlation time")
     reaction_torque_ratio: float
     rotor_spin: tuple[int, int, int]
     servo_torque: float = Field(gt=0)
@@ -79,6 +81,7 @@ class SensingParams(_Frozen):
     position_noise: float = Field(ge=0)
     position_bias: float = Field(ge=0)
     velocity_filter: float = Field(gt=0, le=1)
+    position_latency: float = Field(ge=0, description="s, mocap delay (whole control ticks)")
     attitude_noise: float = Field(ge=0)
     attitude_bias: float = Field(ge=0)
     gyro_noise: float = Field(ge=0)

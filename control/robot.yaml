@@ -18,6 +18,8 @@ flight_unit:
   thrust_min: 0.0             # N, paper Table I
   thrust_max: 18.0            # N, paper Table I
   thrust_time_constant: 0.05  # s, first-order EDF spool lag (assumed, typical 70 mm EDF)
+  thrust_noise: 0.03          # 1σ relative thrust fluctuation of each fan (duct turbulence, ESC; assumed)
+  thrust_noise_time: 0.1      # s, correlation time of that fluctuation (assumed)
   reaction_torque_ratio: 0.01 # N·m per N of thrust, about the thrust axis (assumed; the allocation ignores it)
   rotor_spin: [1, -1, 1]      # sign of each rotor's reaction torque about its thrust axis
   servo_torque: 1.36          # N·m, KRS-3304R2, paper Table I
@@ -46,6 +48,7 @@ sensing:
   position_noise: 0.0005      # m, 1σ white, each 100 Hz sample
   position_bias: 0.002        # m, 1σ constant offset per run
   velocity_filter: 0.3        # first-order low-pass gain on differentiated mocap positions (≈6 Hz)
+  position_latency: 0.02      # s, motion capture to flight controller (camera exposure, processing, radio; assumed)
   attitude_noise: 0.002       # rad, 1σ white, IMU attitude estimate (assumed)
   attitude_bias: 0.003        # rad, 1σ constant estimate offset per run (assumed)
   gyro_noise: 0.01            # rad/s, 1σ (assumed)

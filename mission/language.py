@@ -19,7 +19,7 @@ from pydantic import BaseModel, ValidationError
 from aerohumanoid.behaviors.base import Args, Behavior
 from aerohumanoid.control.params import RobotParams, load_robot_params
 from aerohumanoid.mission.errors import MissionError, MissionInvalid
-from aerohumanoid.mission.yamlnodes import Node, load_nodes, plain, scalar
+from aerohumanoid.mission.yamlnodes import Node, load_nodes_lenient, plain, scalar
 
 MISSION_NAME = re.compile(r"[a-z][a-z0-9_]*")
 STEP_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
@@ -136,6 +136,7 @@ class _Checker:
         self.file = file
         self.behaviors = behaviors
         self.errors: list[MissionError] = []
+        self.refused: set[tuple[int, int]] = set()
         self.bad_refs: set[int] = set()
         """ids of nodes whose ``${...}`` failed (reported once, not again by pydantic)."""
 
@@ -146,6 +147,8 @@ class _Checker:
             line, col = where.line, where.col
         else:
             line, col = where
+        if (line, col) in self.refused:
+            return  # a node the loader refused (e.g. a Python tag) is reported once, by the loader
         self.errors.append(MissionError(message, self.file, line, col))
 
     # ---- parameters -----------------------------------------------------------------------
@@ -449,8 +452,10 @@ def load_mission(path: str | Path, overrides: Mapping[str, str] | None = None, *
             raise MissionInvalid([MissionError(f"cannot read the file: {e.strerror or e}", file)]) from None
         except UnicodeDecodeError:
             raise MissionInvalid([MissionError("the file is not UTF-8 text", file)]) from None
-    root = load_nodes(text, file)
+    root, load_errors = load_nodes_lenient(text, file)
     c = _Checker(file, behaviors if behaviors is not None else BEHAVIORS)
+    c.errors.extend(load_errors)
+    c.refused = {(e.line, e.col) for e in load_errors}
     if root.kind != "map":
         c.err(root, "a mission file is a mapping with at least 'mission' and 'steps'")
         raise MissionInvalid(c.errors)

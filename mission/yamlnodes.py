@@ -124,6 +124,16 @@ class _Builder:
 
 def load_nodes(text: str, file: str = "<mission>") -> Node:
     """Parse ``text`` into located nodes; raises :class:`MissionInvalid` with every problem found."""
+    node, errors = load_nodes_lenient(text, file)
+    if errors:
+        raise MissionInvalid(errors)
+    return node
+
+
+def load_nodes_lenient(text: str, file: str = "<mission>") -> tuple[Node, list[MissionError]]:
+    """Parse ``text`` into located nodes plus the problems of individual nodes (a refused tag
+    becomes a null value there), so that the checks can go on and list the file's other errors.
+    Raises :class:`MissionInvalid` only when the text cannot be parsed at all."""
     try:
         root = yaml.compose(text, Loader=yaml.SafeLoader)
     except yaml.MarkedYAMLError as e:
@@ -137,6 +147,4 @@ def load_nodes(text: str, file: str = "<mission>") -> Node:
         raise MissionInvalid([MissionError("the file is empty", file, 1, 1)])
     builder = _Builder(file)
     node = builder.build(root)
-    if builder.errors:
-        raise MissionInvalid(builder.errors)
-    return node
+    return node, list(builder.errors)

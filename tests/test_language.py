@@ -291,3 +291,11 @@ def test_leaves_mode_of_script_behaviour():
     from stub_robot import Script
 
     assert Script.leaves_mode(Script.Args(to_mode="air"), Mode.LEG) is Mode.AIR
+
+
+def test_a_refused_tag_does_not_hide_the_files_other_errors():
+    errs = text_errors("mission: x\nworld: flatt\nsteps:\n  - wait: {seconds: !!python/object:os.system 1}\n"
+                       "  - flyy: {to: [0, 0, 1]}\n")
+    got = sorted((e.line, e.col, e.message.split(";")[0]) for e in errs)
+    assert [(g[0], g[1]) for g in got] == [(2, 8), (4, 21), (5, 5)], got
+    assert "tag '!!python/object:os.system' is not allowed" in got[1][2]

@@ -8,6 +8,7 @@ are torque- and speed-limited servos, and every sensor is noisy (with a per-run 
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -20,15 +21,26 @@ class Rotors:
     """Three EDFs: first-order thrust lag towards a saturated command; reaction torque about each axis."""
 
     fu: FlightUnitParams
+    rng: np.random.Generator | None = None
+    """Draws the thrust fluctuation; None: no fluctuation."""
     thrust: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    """(3,) N, thrust each rotor produces now."""
+    """(3,) N, thrust each rotor produces now (spool state × fluctuation)."""
+    _spool: np.ndarray = field(default_factory=lambda: np.zeros(3))
+    _gust: np.ndarray = field(default_factory=lambda: np.zeros(3))
 
     def command(self, thrusts: np.ndarray, dt: float) -> np.ndarray:
-        """Advance the spool lag by ``dt`` s towards ``thrusts`` (3,) N; returns the thrust now."""
-        target = np.minimum(np.maximum(thrusts, self.fu.thrust_min), self.fu.thrust_max)
-        tau = self.fu.thrust_time_constant
+        """Advance the spool lag by ``dt`` s towards ``thrusts`` (3,) N; returns the thrust now.
+
+        The fluctuation is a first-order Gauss-Markov process (relative, 1σ ``thrust_noise``)."""
+        fu = self.fu
+        target = np.minimum(np.maximum(thrusts, fu.thrust_min), fu.thrust_max)
+        tau = fu.thrust_time_constant
         a = 1.0 - math.exp(-dt / tau) if tau > 0 else 1.0
-        self.thrust += a * (target - self.thrust)
+        self._spool += a * (target - self._spool)
+        if self.rng is not None and fu.thrust_noise > 0:
+            b = math.exp(-dt / fu.thrust_noise_time)
+            self._gust = b * self._gust + math.sqrt(1 - b * b) * fu.thrust_noise * self.rng.standard_normal(3)
+        self.thrust = np.minimum(self._spool * (1.0 + self._gust), fu.thrust_max)
         return self.thrust
 
     def reaction_torques(self) -> np.ndarray:
@@ -52,13 +64,18 @@ class Mocap:
     bias: np.ndarray = field(init=False)
     _last: np.ndarray | None = field(init=False, default=None)
     _vel: np.ndarray = field(init=False, default_factory=lambda: np.zeros(3))
+    _queue: deque[np.ndarray] = field(init=False, default_factory=deque)
 
     def __post_init__(self) -> None:
         self.bias = self.rng.normal(0.0, self.sensing.position_bias, 3)
 
     def measure(self, true_position: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """(position (3,) m, velocity (3,) m/s), world frame."""
-        pos = true_position + self.bias + self.rng.normal(0.0, self.sensing.position_noise, 3)
+        """(position (3,) m, velocity (3,) m/s), world frame, ``position_latency`` old."""
+        self._queue.append(np.array(true_position, float))
+        delay = round(self.sensing.position_latency / self.dt)
+        while len(self._queue) > delay + 1:
+            self._queue.popleft()
+        pos = self._queue[0] + self.bias + self.rng.normal(0.0, self.sensing.position_noise, 3)
         if self._last is not None:
             raw = (pos - self._last) / self.dt
             self._vel = self._vel + self.sensing.velocity_filter * (raw - self._vel)

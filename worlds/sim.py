@@ -87,7 +87,7 @@ class SimRobot:
         self._apply_joint_commands()
 
         fu = params.flight_unit
-        self.rotors = Rotors(fu)
+        self.rotors = Rotors(fu, rng)
         self._servo_step = np.full(3, fu.servo_speed * self.dt)
         self.mocap = Mocap(params.sensing, rng, self.dt)
         self.imu = Imu(params.sensing, rng)
