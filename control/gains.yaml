@@ -4,19 +4,23 @@
 # ±10 % mass relative to the model the controller is given (also stable at −20/+25 % mass, z settling
 # slower); worst linear peak sensitivity ≈ 1.8 (roll/pitch with the inertia halved, 10 ms delay).
 position:            # world x, y, z; accelerations (× M gives force)
-  kp: [9.0, 9.0, 9.0]      # 1/s²  (ω_n 3 rad/s)
-  ki: [6.0, 6.0, 6.0]      # 1/s³  (integral zero at ~0.7 rad/s: a 10 % mass error is taken up in ~3 s)
-  kd: [5.0, 5.0, 5.0]      # 1/s   (ζ ≈ 0.8)
-  e_limit: [1.0, 1.0, 1.0] # m, P-term error clip: far goals approached at ≈ k_p e / k_d = 1.8 m/s
+  # z is stiffer than x, y: the fans' ~3 % thrust fluctuation (≈1 N) acts on z directly.
+  kp: [9.0, 9.0, 25.0]     # 1/s²  (ω_n 3 rad/s in x, y; 5 rad/s in z)
+  ki: [6.0, 6.0, 10.0]     # 1/s³  (integral zero at ~0.7 rad/s: a 10 % mass error is taken up in ~3 s)
+  kd: [5.0, 5.0, 9.0]      # 1/s   (ζ ≈ 0.8, 0.9)
+  e_limit: [1.0, 1.0, 0.3] # m, P-term error clip: far goals approached at ≈ k_p e / k_d = 1.8 m/s (z: 0.8 m/s)
   i_limit: [1.5, 1.5, 3.0] # m/s²: z covers a ~30 % mass error, x, y a CoG or wind bias
   i_zone: [0.3, 0.3, 0.3]  # m, integrated error clipped to this
   i_gate: [0.1, 0.1, 0.1]  # m/s: hold the integrator while the velocity error is larger (manoeuvring)
 attitude:            # roll, pitch, yaw; angular accelerations (× diag(I) gives torque)
   # roll/pitch act through the rotor lag (differential λ⊥); yaw through the servos (λ∥), which are
   # faster, hence its higher gains.
-  kp: [20.0, 20.0, 30.0]   # 1/s²
-  ki: [10.0, 10.0, 30.0]   # 1/s³  (yaw's carries the ~0.11 N·m rotor reaction torque)
-  kd: [6.0, 6.0, 8.0]      # 1/s
+  # Tuned on the PyBullet robot with the fans' thrust fluctuation (bench/bench_missions.py): from
+  # kp 20 to 150 the hover's roll/pitch RMS falls from ~0.03 to ~0.01 rad; beyond, the IMU's
+  # per-run bias (~3 mrad) dominates and the rotor lag eats the phase margin.
+  kp: [100.0, 100.0, 40.0]   # 1/s²  (ω_n = 10 rad/s roll/pitch)
+  ki: [30.0, 30.0, 30.0]   # 1/s³  (yaw's carries the ~0.11 N·m rotor reaction torque)
+  kd: [16.0, 16.0, 10.0]   # 1/s
   e_limit: [0.3, 0.3, 0.3] # rad, P-term error clip: a big yaw step turns at ≈ k_p e / k_d ≈ 1.1 rad/s
   i_limit: [10.0, 10.0, 5.0] # rad/s²: 0.6, 0.5, 0.45 N·m at the nominal inertia (CoG offset, reaction torque)
   i_zone: [0.2, 0.2, 0.2]  # rad
