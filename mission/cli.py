@@ -93,7 +93,10 @@ def cmd_run(args: argparse.Namespace) -> int:
     console.print(f"[bold]{mission.name}[/bold]: {len(mission.steps)} steps in world '{mission.world}'"
                   f" (seed {args.seed})")
     try:
-        backend: Any = create(mission.world, mission.world_params, mission.robot, args.seed, args.gui)
+        from aerohumanoid.perception import load_calibration
+
+        backend: Any = create(mission.world, mission.world_params, mission.robot, args.seed, args.gui,
+                              camera=load_calibration())
     except Exception as e:
         _err(f"cannot create world '{mission.world}': {type(e).__name__}: {e}")
         return 1

@@ -1,0 +1,70 @@
+"""Real-time factor of every mission, headless on one core, with its outcome and hover figures.
+
+    python bench/bench_missions.py [missions/NAME.yaml ...] [--seeds N]
+
+Runs each mission through the same runner as ``mission run`` (PyBullet p.DIRECT, camera on) and
+prints robot time, wall time, real-time factor and the report's hover metrics.
+"""
+
+from __future__ import annotations
+
+import argparse
+import io
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from rich.console import Console
+
+from aerohumanoid.mission import Runner, compile_mission, load_mission
+from aerohumanoid.perception import load_calibration
+from aerohumanoid.worlds import create
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def run_once(path: Path, seed: int) -> dict:
+    compiled = compile_mission(load_mission(path))
+    m = compiled.mission
+    backend = create(m.world, m.world_params, m.robot, seed, False, camera=load_calibration())
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        result = Runner(compiled, backend, log_path=Path(tmp) / "log.csv", report_path=Path(tmp) / "r.json",
+                        console=Console(file=io.StringIO())).run()
+        wall = time.perf_counter() - t0
+    backend.close()
+    r = result.report
+    return {"outcome": result.outcome, "robot_time": r["robot_time"], "wall": wall, "metrics": r["metrics"]}
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("missions", nargs="*", type=Path)
+    ap.add_argument("--seeds", type=int, default=1)
+    args = ap.parse_args()
+    paths = args.missions or sorted((ROOT / "missions").glob("*.yaml"))
+    print(f"{'mission':16} {'seed':>4} {'outcome':10} {'robot s':>8} {'wall s':>7} {'RTF':>6}  hover RMS pos [m] / att [rad]")
+    for path in paths:
+        rtfs = []
+        for seed in range(args.seeds):
+            try:
+                res = run_once(path, seed)
+            except Exception as e:  # a mission that cannot run yet is reported, not fatal to the bench
+                print(f"{path.stem:16} {seed:>4} cannot run: {type(e).__name__}: {e}")
+                break
+            rtf = res["robot_time"] / res["wall"]
+            rtfs.append(rtf)
+            m = res["metrics"]
+            hover = ""
+            if "hover_rms_position" in m:
+                hover = (f"{np.round(m['hover_rms_position'], 4).tolist()} / "
+                         f"{np.round(m['hover_rms_attitude'], 4).tolist()}")
+            print(f"{path.stem:16} {seed:>4} {res['outcome']:10} {res['robot_time']:8.1f} {res['wall']:7.2f} "
+                  f"{rtf:6.1f}  {hover}")
+        if len(rtfs) > 1:
+            print(f"{path.stem:16}      mean RTF {np.mean(rtfs):.1f}")
+
+
+if __name__ == "__main__":
+    main()
