@@ -23,10 +23,10 @@ def stub_world(monkeypatch):
     """``mission run`` builds a StubRobot instead of a PyBullet world; returns the calls made."""
     calls = []
 
-    def create(world, world_params, params, seed=0, gui=False):
+    def create(world, world_params, params, seed=0, gui=False, camera=None):
         robot = StubRobot(params)
         calls.append({"world": world, "world_params": world_params, "params": params, "seed": seed,
-                      "gui": gui, "robot": robot})
+                      "gui": gui, "camera": camera, "robot": robot})
         return robot
 
     monkeypatch.setattr(aerohumanoid.worlds, "create", create)
@@ -55,9 +55,9 @@ def test_validate_exit_codes_and_messages(capsys):
     assert all(": error: " in line for line in err)
 
 
-def test_validate_notes_unimplemented_and_missing_file(capsys, tmp_path):
+def test_validate_notes_unimplemented_and_missing_file(capsys, tmp_path, pending_behavior):
     assert main(["validate", str(FIX / "valid_unimplemented.yaml")]) == 0
-    assert "4:5: note: behaviour 'walk' is not implemented yet" in capsys.readouterr().out
+    assert "4:5: note: behaviour 'hop' is not implemented yet" in capsys.readouterr().out
     assert main(["validate", str(tmp_path / "missing.yaml")]) == 2
     assert "cannot read the file" in capsys.readouterr().err
 
@@ -126,11 +126,12 @@ def _step_then(hook):
     return step
 
 
-def test_run_refuses_invalid_and_unimplemented_before_creating_the_world(tmp_path, capsys, stub_world):
+def test_run_refuses_invalid_and_unimplemented_before_creating_the_world(tmp_path, capsys, stub_world,
+                                                                         pending_behavior):
     assert main(["run", str(FIX / "many_errors.yaml")]) == 2
     assert main(["run", str(FIX / "valid_unimplemented.yaml")]) == 2
     err = capsys.readouterr().err
-    assert f"{FIX / 'valid_unimplemented.yaml'}:4:5: error: behaviour 'walk' is not implemented yet" in err
+    assert f"{FIX / 'valid_unimplemented.yaml'}:4:5: error: behaviour 'hop' is not implemented yet" in err
     assert stub_world == []
     assert main(["run", write(tmp_path, WAIT), "--set", "nope"]) == 2
     assert main(["run", write(tmp_path, WAIT), "--set", "x=1"]) == 2
@@ -172,13 +173,13 @@ def test_graph_svg_with_graphviz(tmp_path):
     assert "<svg" in (tmp_path / "g.svg").read_text()
 
 
-def test_behaviors_lists_args_units_needs_and_pending(capsys):
+def test_behaviors_lists_args_units_needs_and_pending(capsys, pending_behavior):
     assert main(["behaviors"]) == 0
     out = capsys.readouterr().out
     assert "fly\n" in out and "needs: mode air" in out
     assert "speed: number [m/s], default 0.3" in out
     assert "phases: travel → settle → hover" in out
-    assert "walk   [not implemented yet]" in out
+    assert "hop   [not implemented yet]" in out
     assert "to: air|leg|wheel, required" in out
 
 

@@ -331,15 +331,15 @@ def test_metrics_recorder_wraps_angles_and_generic_metrics():
     assert s["walk_speed"] == pytest.approx(0.003)
 
 
-def test_unimplemented_behaviour_is_refused_before_moving(tmp_path):
+def test_unimplemented_behaviour_is_refused_before_moving(tmp_path, pending_behavior):
     compiled = compile_mission(load_mission("w.yaml", text="mission: w\nsteps:\n  - wait: {seconds: 1}\n"
-                                            "  - walk: {distance: 0.1}\n"))
+                                            "  - hop: {height: 0.1}\n"))
     robot = StubRobot()
     with pytest.raises(MissionInvalid) as ei:
         Runner(compiled, robot)
     (e,) = ei.value.errors
     assert (e.line, e.col) == (4, 5)
-    assert str(e) == "w.yaml:4:5: error: behaviour 'walk' is not implemented yet (ground locomotion)"
+    assert str(e) == "w.yaml:4:5: error: behaviour 'hop' is not implemented yet (a future issue)"
     assert robot.ticks == 0 and robot.setpoints == []
 
 
