@@ -1,8 +1,9 @@
-"""``mission design``: flight-unit orientation analysis (paper II-D, eq. 7-12).
+"""``mission design``: flight-unit orientation and clutch-angle analysis (paper II-D/E).
 
-Prints the feasible pitch torque over the flight unit's pitch, its optimum and what binds there;
-``--json`` gives the same as data, ``--plot`` draws the paper's feasible-torque figure. The clutch
-angle of paper II-E (eq. 13) is not computed yet (``"clutch": null``).
+Prints the feasible pitch torque over the flight unit's pitch, its optimum and what binds there, then
+the valid clutch angles of each locomotion mode (eq. 13) and the one chosen; ``--json`` gives the same
+as data (``"clutch": {"leg"|"wheel"|"air": {"min", "max", "chosen", ...}}``, rad and m), ``--plot``
+draws the paper's feasible-torque figure beside the CoG margin against the clutch angle.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
+from aerohumanoid.control.clutch import DEFAULT_TOE_UP, WHEEL_TOLERANCE, ClutchChoice, clutch_design
 from aerohumanoid.control.design import (
     DesignProblem,
     OrientationDesign,
@@ -24,12 +26,16 @@ from aerohumanoid.control.design import (
     describe_bindings,
     optimal_orientation,
 )
+from aerohumanoid.control.model import build_model
 from aerohumanoid.control.params import DEFAULT_ROBOT_FILE, load_robot_params
 
 THETA_RANGE = (-math.pi / 2, math.pi / 2)
 """rad: from nose straight up to nose straight down; beyond it the problem repeats mirrored."""
-CLUTCH_NOTE = ("clutch angle (paper II-E, eq. 13) not computed: it needs the humanoid's forward "
-               "kinematics and posture family (control/model.py), not wired in yet")
+CLUTCH_NOTE = ("clutch angle = torso pitch - flight-unit pitch (paper II-E, eq. 13), valid where the whole "
+               "robot's CoG projects into the support: the feet's hull (leg, air; feet level) or the wheel-"
+               "contact segment within a tolerance (wheel; toes up); chosen = largest CoG margin. The paper "
+               "used 25 deg (air, leg) and 35 deg (wheel) for its robot")
+Clutch = dict[str, ClutchChoice]
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
@@ -44,6 +50,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--points", type=int, default=361, help="theta grid points over [-pi/2, pi/2] (default 361)")
     p.add_argument("--flat-tol", type=float, default=1e-3,
                    help="relative width tolerance under which the curve counts as flat (default 0.001)")
+    p.add_argument("--theta-fu", type=float, default=0.0, metavar="RAD",
+                   help="flight-unit pitch for the clutch analysis (default 0: level, the paper's optimum)")
+    p.add_argument("--wheel-toe-up", type=float, default=DEFAULT_TOE_UP, metavar="RAD",
+                   help=f"toe-up pitch of the feet in wheel mode (default {DEFAULT_TOE_UP:.4f} = 20 deg)")
+    p.add_argument("--wheel-tol", type=float, default=WHEEL_TOLERANCE, metavar="M",
+                   help=f"CoG band around the wheel-contact segment (default {WHEEL_TOLERANCE} m)")
+    p.add_argument("--clutch-points", type=int, default=361,
+                   help="clutch-angle grid points over the clutch's range (default 361)")
     p.set_defaults(func=run)
 
 
@@ -73,16 +87,25 @@ def run(args: argparse.Namespace) -> int:
         return _fail("--points must be at least 3")
     if not 0.0 < args.flat_tol < 1.0:
         return _fail("--flat-tol must be in (0, 1)")
+    if args.clutch_points < 3:
+        return _fail("--clutch-points must be at least 3")
+    if not args.wheel_tol > 0.0:
+        return _fail("--wheel-tol must be positive")
     design = optimal_orientation(problem, THETA_RANGE, args.points, args.flat_tol)
+    try:
+        clutch = clutch_design(build_model(params), args.theta_fu, args.wheel_toe_up, args.wheel_tol,
+                               args.clutch_points)
+    except ValueError as e:
+        return _fail(f"clutch analysis: {e}")
     if args.plot:
         try:
-            plot(design, Path(args.plot))
+            plot(design, Path(args.plot), clutch)
         except OSError as e:
             return _fail(f"cannot write plot {args.plot}: {e}")
     if args.json:
-        print(json.dumps(to_json(design), indent=2))
+        print(json.dumps(to_json(design, clutch), indent=2))
     else:
-        print(summary(design))
+        print(summary(design, clutch))
         if args.plot:
             print(f"figure written to {args.plot}")
     return 0
@@ -99,8 +122,36 @@ def _set_text(s: PitchTorqueSet) -> str:
     return f"tau_y in {ivs} N·m"
 
 
-def summary(design: OrientationDesign) -> str:
-    """The human-readable report."""
+def clutch_summary(clutch: Clutch) -> list[str]:
+    """Lines of the clutch-angle report (paper II-E, eq. 13)."""
+    leg = clutch["leg"]
+    out = [f"  clutch     angle = torso pitch - flight-unit pitch (paper II-E, eq. 13); flight unit at "
+           f"theta_fu = {_deg(leg.theta_fu)}; chosen = largest CoG margin"]
+    for mode, c in clutch.items():
+        if mode == "wheel":
+            how = (f"feet toe-up {math.degrees(c.toe_up or 0.0):.1f} deg, CoG on the wheel-contact segment "
+                   f"within {1e3 * (c.tolerance or 0.0):.1f} mm")
+        else:
+            how = "feet level, CoG over the soles' hull" + (" (as leg: level feet for take-off and landing)"
+                                                           if mode == "air" else "")
+        if c.min is None or c.max is None:
+            out.append(f"  {mode:<10} NO VALID CLUTCH ANGLE ({how}); least bad {_deg(c.chosen)}, "
+                       f"CoG {-1e3 * c.margin:.1f} mm outside")
+            continue
+        out.append(f"  {mode:<10} valid [{c.min:+.4f}, {c.max:+.4f}] rad ([{math.degrees(c.min):+.1f}, "
+                   f"{math.degrees(c.max):+.1f}] deg), ends set by {c.bounds[0]} | {c.bounds[1]}; {how}")
+        out.append(f"             chosen {_deg(c.chosen)}: CoG margin {1e3 * c.margin:.1f} mm, torso pitch "
+                   f"{_deg(c.torso_pitch)}")
+        if len(c.intervals) > 1:
+            others = ", ".join(f"[{a:+.4f}, {b:+.4f}]" for a, b in c.intervals if (a, b) != (c.min, c.max))
+            out.append(f"             also valid: {others} rad")
+    out.append("             the paper used 25 deg (air, leg) and 35 deg (wheel) for its robot; these are "
+               "this model's")
+    return out
+
+
+def summary(design: OrientationDesign, clutch: Clutch | None = None) -> str:
+    """The human-readable report (the clutch part when ``clutch`` is given)."""
     p = design.problem
     g, lim = p.geometry, p.limits
     out = [
@@ -117,7 +168,7 @@ def summary(design: OrientationDesign) -> str:
         out.append("  RESULT     NOTHING IS FEASIBLE: at no theta can the rotors hold the robot's weight "
                    "within their thrust and angle limits")
         out += [f"  note       {n}" for n in design.notes]
-        out.append(f"  clutch     {CLUTCH_NOTE}")
+        out += clutch_summary(clutch) if clutch else [f"  clutch     {CLUTCH_NOTE}"]
         return "\n".join(out)
     best = design.optimum
     assert best is not None
@@ -153,7 +204,7 @@ def summary(design: OrientationDesign) -> str:
         out.append(f"  theta = 0  {_set_text(zero)}, width {zero.width:.4f} N·m, hover margin "
                    f"{zero.hover_margin:.3f} N·m (the paper's optimum)")
     out += [f"  note       {n}" for n in design.notes]
-    out.append(f"  clutch     {CLUTCH_NOTE}")
+    out += clutch_summary(clutch) if clutch else [f"  clutch     {CLUTCH_NOTE}"]
     return "\n".join(out)
 
 
@@ -161,8 +212,8 @@ def _bindings_json(bindings: tuple[Any, ...]) -> list[dict[str, Any]]:
     return [{"rotor": b.rotor, "limit": b.limit} for b in bindings]
 
 
-def to_json(design: OrientationDesign) -> dict[str, Any]:
-    """The analysis as plain data, SI units (m, kg, N, N·m, rad)."""
+def to_json(design: OrientationDesign, clutch: Clutch | None = None) -> dict[str, Any]:
+    """The analysis as plain data, SI units (m, kg, N, N·m, rad); ``"clutch"`` is None without ``clutch``."""
     p = design.problem
     g, lim = p.geometry, p.limits
 
@@ -216,13 +267,14 @@ def to_json(design: OrientationDesign) -> dict[str, Any]:
         "optimum": optimum,
         "hover_feasible_ranges": [list(r) for r in design.hover_ranges()],
         "notes": list(design.notes),
-        "clutch": None,
+        "clutch": {mode: c.as_dict() for mode, c in clutch.items()} if clutch else None,
         "clutch_note": CLUTCH_NOTE,
     }
 
 
-def plot(design: OrientationDesign, path: Path) -> None:
-    """The paper's feasible-torque figure: max and min tau_y against theta, the optimum marked."""
+def plot(design: OrientationDesign, path: Path, clutch: Clutch | None = None) -> None:
+    """The paper's feasible-torque figure: max and min tau_y against theta, the optimum marked; with
+    ``clutch``, a second panel of the CoG margin against the clutch angle per mode."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -232,7 +284,11 @@ def plot(design: OrientationDesign, path: Path) -> None:
     th = np.array([s.theta for s in design.curve])
     hi = np.array([s.tau_max if s.feasible else np.nan for s in design.curve])
     lo = np.array([s.tau_min if s.feasible else np.nan for s in design.curve])
-    fig, ax = plt.subplots(figsize=(7.0, 4.2))
+    if clutch:
+        fig, (ax, ax2) = plt.subplots(1, 2, figsize=(13.0, 4.2))
+        _plot_clutch(ax2, clutch)
+    else:
+        fig, ax = plt.subplots(figsize=(7.0, 4.2))
     ax.fill_between(th, lo, hi, color="0.9", label="feasible (between)")
     ax.plot(th, hi, color="tab:blue", label=r"max $\tau_y$")
     ax.plot(th, lo, color="tab:orange", label=r"min $\tau_y$")
@@ -259,3 +315,32 @@ def plot(design: OrientationDesign, path: Path) -> None:
     fig.tight_layout()
     fig.savefig(path, dpi=120)
     plt.close(fig)
+
+
+def _plot_clutch(ax: Any, clutch: Clutch) -> None:
+    """CoG margin (mm) against the clutch angle (deg) per mode, valid intervals shaded, choices marked."""
+    import numpy as np
+
+    colors = {"leg": "tab:blue", "wheel": "tab:red", "air": "tab:green"}
+    styles = {"leg": "-", "wheel": "-", "air": ":"}
+    for mode, c in clutch.items():
+        sweep = np.array(c.sweep, float)
+        color = colors.get(mode, "k")
+        same = mode == "air" and "leg" in clutch and c.sweep == clutch["leg"].sweep
+        ax.plot(np.degrees(sweep[:, 0]), 1e3 * sweep[:, 1], styles.get(mode, "-"), color=color,
+                label="air (= leg)" if same else mode)
+        if same:
+            continue
+        for a, b in c.intervals:
+            ax.axvspan(math.degrees(a), math.degrees(b), color=color, alpha=0.07)
+        if c.feasible:
+            ax.plot([math.degrees(c.chosen)], [1e3 * c.margin], "o", color=color,
+                    label=f"{mode} chosen {math.degrees(c.chosen):+.1f} deg "
+                          f"[{math.degrees(c.min or 0.0):+.1f}, {math.degrees(c.max or 0.0):+.1f}]")
+    ax.axhline(0.0, color="0.5", lw=0.6)
+    ax.set_ylim(bottom=max(ax.get_ylim()[0], -60.0))
+    ax.set_xlabel(r"clutch angle $\theta_{clutch}$ [deg]")
+    ax.set_ylabel("CoG margin in the support [mm]")
+    ax.set_title("Desired clutch angle (paper eq. 13): valid where margin >= 0")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(True, alpha=0.3)

@@ -374,7 +374,7 @@ def test_cli_json(capsys: pytest.CaptureFixture[str], project: D.DesignProblem) 
     assert mid["binding_max"] == [{"rotor": 3, "limit": "thrust_max"}]
     assert out["optimum"]["flat"] is True
     assert out["optimal_theta"] == pytest.approx(D.optimal_orientation(project, points=91).optimal_theta)
-    assert out["clutch"] is None and out["feasible"] is True
+    assert set(out["clutch"]) == {"leg", "wheel", "air"} and out["feasible"] is True
 
 
 def test_cli_text_and_plot(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
