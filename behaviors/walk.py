@@ -1,0 +1,163 @@
+"""``walk``: thrust-assisted walking on the feet (paper III-B, eq. 14–16; IV-B).
+
+The gait is generated beforehand by inverse kinematics from the robot model (control/gait.py) and
+the leg joints follow it. Flight control stays on in pose mode and helps: at each footstep its roll
+and yaw targets are set to the flight unit's attitude that puts the new support foot level on the
+ground (eq. 14–15); its x-y target follows the current position (with the gait's planned body speed
+as velocity feed-forward, so the D term does not brake the walk); its z target is set above the
+current position, so the vertical command rides on the eq. 16 clamp α_stable g < r̈_z < ``assist`` g
+(control/ground.py): thrust carries ``assist`` of the weight, the feet the rest — never all of it,
+so the robot never lifts off. With ``thrust: false`` the rotors stay off (the paper's robot fell).
+
+Ends ``failed`` if the robot falls (tilt, height) or both feet leave the floor; ``succeeded`` once
+the walk is done, the rotors are stopped and it stands upright on both feet.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pydantic import Field
+
+from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
+from aerohumanoid.behaviors.transform import LIFTOFF_FORCE, MAX_TILT
+from aerohumanoid.control import gait, ground
+from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
+
+Z_ABOVE = 0.05
+"""m, the z target's height above the current position (paper: "above the flight unit")."""
+SPIN_UP = 1.0
+"""s, thrust support settles before the first step."""
+UNLOAD_TIME = 1.0
+"""s, after the walk the upper clamp ramps to 0 over this before the rotors stop."""
+STAND_CHECK = 1.0
+"""s, with the rotors stopped, before the stance is judged."""
+FALL_TILT = 0.5
+"""rad, roll or pitch beyond which the robot has fallen."""
+FALL_DROP = 0.06
+"""m, the CoG frame this far below its standing height: fallen."""
+AIRBORNE_TIME = 0.1
+"""s, both heel sensors reading nothing this long: lifted off."""
+
+
+class WalkArgs(Args):
+    distance: float = Field(description="distance to walk forward (negative: backward)",
+                            json_schema_extra={"unit": "m"})
+    step_length: float = Field(0.03, gt=0, le=0.06, description="length of one step",
+                               json_schema_extra={"unit": "m"})
+    thrust: bool = Field(True, description="thrust assistance (false: walk on the legs alone)")
+    assist: float = Field(0.45, gt=0, lt=1, description="share of the weight thrust carries (top of the "
+                          "eq. 16 clamp, must exceed alpha_stable)")
+
+
+class Walk(Behavior):
+    name = "walk"
+    Args = WalkArgs
+    summary = "Thrust-assisted walking on the feet (paper III-B)."
+    needs_modes = frozenset({Mode.LEG})
+    phases = ("prepare", "walk", "settle")
+
+    def on_enter(self, ctx: Context) -> None:
+        a = self.args
+        assert isinstance(a, WalkArgs)
+        robot = ctx.robot
+        s = ctx.state
+        clutch = robot.params.clutch.angle("leg")
+        self._gait = gait.walk_gait(robot.model, a.distance, a.step_length, clutch)
+        self._limits = ground.leg_accel_limits(robot.params, a.assist) if a.thrust else None
+        self._roll, self._yaw = gait.support_attitude(robot.model, s.joints, "l", s.rpy)
+        self._start = np.array(s.position, float)
+        self._z_stand = float(s.position[2])
+        self._t = 0.0
+        self._support = "both"
+        self._airborne = 0.0
+        self._steps = 0
+        self.set_phase(ctx, "prepare")
+        robot.set_clutch(clutch)
+        if ctx.metrics is not None:
+            ctx.metrics.segment = "walk"
+        if a.thrust:
+            robot.set_flight(self._setpoint(ctx, reset=True))
+
+    def _setpoint(self, ctx: Context, speed: float = 0.0, reset: bool = False,
+                  limits: tuple[float, float] | None = None) -> FlightSetpoint:
+        s = ctx.state
+        pos = np.array([s.position[0], s.position[1], s.position[2] + Z_ABOVE])
+        vel = speed * np.array([math.cos(self._yaw), math.sin(self._yaw), 0.0])
+        return FlightSetpoint(FlightMode.POSE, pos, vel, np.array([self._roll, 0.0, self._yaw]),
+                              accel_z_limits=limits or self._limits, reset_integrators=reset)
+
+    def tick(self, ctx: Context) -> Outcome | None:
+        s = ctx.state
+        robot = ctx.robot
+        self._t += ctx.dt
+        why = self._fallen(ctx)
+        if why:
+            if robot.setpoint.mode != FlightMode.OFF:
+                robot.set_flight(FlightSetpoint(FlightMode.OFF))
+            return self.fail(why)
+        thrust = self._limits is not None
+        if self.phase == "prepare":
+            if thrust:
+                robot.set_flight(self._setpoint(ctx))
+            if self._t >= (SPIN_UP if thrust else 0.0):
+                self.set_phase(ctx, "walk")
+                self._t = 0.0
+            return None
+        if self.phase == "walk":
+            g = self._gait
+            q = g.joints.at(self._t)
+            q.pop("torso", None)
+            robot.set_joint_targets(q)
+            support = g.support_at(self._t)
+            if support != self._support and support != "both":
+                # a footstep: the new support leg's foot is level on the ground (eq. 14–15)
+                self._roll, self._yaw = gait.support_attitude(robot.model, s.joints, support, s.rpy)
+                self._steps += 1
+            self._support = support
+            if thrust:
+                robot.set_flight(self._setpoint(ctx, g.speed_at(self._t)))
+            if self._t >= g.duration:
+                self._walked = float(np.dot(s.position[:2] - self._start[:2],
+                                            [math.cos(self._yaw), math.sin(self._yaw)]))
+                self._walk_time = g.duration
+                if ctx.metrics is not None:
+                    ctx.metrics.put("walk_speed", abs(self._walked) / self._walk_time)
+                    ctx.metrics.put("walk_distance", self._walked)
+                self.set_phase(ctx, "settle")
+                self._t = 0.0
+            return None
+        # settle: thrust ramps out, rotors stop, then the stance is judged
+        if thrust and self._t <= UNLOAD_TIME:
+            lo, hi = self._limits  # type: ignore[misc]
+            hi *= max(0.0, 1.0 - self._t / UNLOAD_TIME)
+            robot.set_flight(self._setpoint(ctx, limits=(0.0, hi)))
+            return None
+        if robot.setpoint.mode != FlightMode.OFF:
+            robot.set_flight(FlightSetpoint(FlightMode.OFF))
+        if self._t < (UNLOAD_TIME if thrust else 0.0) + STAND_CHECK:
+            return None
+        left, right = s.foot_forces
+        weight = robot.params.weight
+        tilt = max(abs(s.rpy[0]), abs(s.rpy[1]))
+        if min(left, right) < 0.15 * weight or tilt > MAX_TILT:
+            return self.fail(f"not standing on both feet after the walk (heel forces {left:.1f} N, "
+                             f"{right:.1f} N; tilt {math.degrees(tilt):.0f}°)")
+        return Outcome.SUCCEEDED
+
+    def _fallen(self, ctx: Context) -> str | None:
+        s = ctx.state
+        tilt = max(abs(s.rpy[0]), abs(s.rpy[1]))
+        if tilt > FALL_TILT:
+            return f"fell: tilted {math.degrees(tilt):.0f}° after {self._steps} steps"
+        if s.position[2] < self._z_stand - FALL_DROP:
+            return f"fell: the body dropped {self._z_stand - s.position[2]:.2f} m after {self._steps} steps"
+        self._airborne = self._airborne + ctx.dt if max(s.foot_forces) < LIFTOFF_FORCE else 0.0
+        if self._airborne >= AIRBORNE_TIME:
+            return "lifted off: both heel sensors read nothing"
+        return None
+
+    def on_exit(self, ctx: Context, outcome: Outcome) -> None:
+        if ctx.metrics is not None:
+            ctx.metrics.segment = None

@@ -1,0 +1,344 @@
+"""Joint trajectories generated beforehand by inverse kinematics from the robot model (paper III-B).
+
+Frames: the **base frame** is the flight unit's (the CoG frame), assumed level while the trajectories
+are followed — flight control holds it so. Every leg has one roll joint (hip, kept at 0 here) and
+three pitch joints (thigh, shin, foot) about the base's y axis, so each leg is a planar chain in the
+base's x-z plane: hip pitch joint → thigh → knee → shin → ankle → foot. A foot is placed by its
+**axle** (the heel wheels' axle, m, base frame x and z) and its **pitch** (rad about +y, cumulative
+from the base; 0 = sole level, negative = toe up).
+
+What is here:
+
+- :func:`leg_ik` / :func:`posture` — analytic planar IK of both legs for a clutch angle and foot poses;
+- :func:`leg_feet`, :func:`wheel_feet` — the foot poses of the leg stance and of the wheel stance
+  (toes up about the axles by ``toe_up``, axles under the whole robot's CoG, so the CoG projects onto
+  the wheel-contact segment: eq. 13 holds by construction);
+- :func:`leg_to_wheel` — the transition between them: first the toes rise about the (fixed) axles
+  while the clutch turns to the wheel angle, then the axles roll forward under the CoG; the axles
+  never change height, so the body's height is constant and only the wheels move on the ground;
+- :func:`walk_gait` — a walking gait: swing foot lifted on a smooth arc, stance foot pushed back;
+- :func:`support_attitude` — eq. 14–15: the flight unit's roll and yaw that make the support foot
+  level on the ground.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerohumanoid.control.model import RobotModel
+
+SIDES = ("l", "r")
+TOE_UP = 0.7
+"""rad, toe-up pitch of the feet in wheel mode: the sole's heel edge then clears the wheels' contact
+line by r (1 − cos 0.7) ≈ 3.7 mm (r = 16 mm), still ≈ 2 mm with the robot pitched 0.2 rad nose down."""
+STEP_HEIGHT = 0.012
+"""m, swing foot lift."""
+CROUCH = 0.02
+"""m, the body is lowered by this while walking: from the standing posture's nearly straight legs
+(knee 0.35 rad) a stance foot could not be pushed back without losing reach."""
+CROUCH_TIME = 0.6
+"""s, to lower the body before the first step and raise it after the last."""
+SWING_TIME = 0.35
+"""s, one swing phase."""
+DOUBLE_SUPPORT_TIME = 0.15
+"""s, both feet on the ground between swings."""
+SWING_LIFT = 0.2
+"""of the swing time at each end in which the swing foot only rises (or sets down), not travelling."""
+
+
+@dataclass(frozen=True)
+class FootPose:
+    """Where a foot is: its wheel axle (x, z) m in the base frame and its pitch (rad, −: toe up)."""
+
+    x: float
+    z: float
+    pitch: float = 0.0
+
+
+def _link_origin(model: RobotModel, name: str) -> np.ndarray:
+    return np.asarray(model.links[model.index[name]].origin, float)
+
+
+def hip_pitch_joint(model: RobotModel, side: str, clutch: float) -> np.ndarray:
+    """(3,) m, the hip pitch (thigh) joint of leg ``side`` in the base frame with the clutch at ``clutch``."""
+    return model.link_transforms({"torso": clutch})[model.index[f"{side}_thigh"]][:3, 3]
+
+
+def _axle_in_foot(model: RobotModel, side: str) -> np.ndarray:
+    """(2,) m, (x, z) of the heel wheels' axle in the foot (ankle) frame."""
+    o = _link_origin(model, f"{side}_wheel_in")
+    return np.array([o[0], o[2]])
+
+
+def _rot(a: float, v: np.ndarray) -> np.ndarray:
+    """(x, z) of ``v`` rotated by ``a`` rad about +y."""
+    c, s = math.cos(a), math.sin(a)
+    return np.array([c * v[0] + s * v[1], -s * v[0] + c * v[1]])
+
+
+def leg_ik(model: RobotModel, side: str, clutch: float, foot: FootPose,
+           hip: np.ndarray | None = None) -> dict[str, float]:
+    """rad, (thigh, shin, foot) joint angles that put leg ``side``'s foot at ``foot`` (base frame).
+
+    ``hip`` (3,) m: the hip pitch joint if already known. Raises ValueError if out of reach or beyond
+    the joints' limits.
+    """
+    h = hip_pitch_joint(model, side, clutch) if hip is None else hip
+    l1 = -_link_origin(model, f"{side}_shin")[2]
+    l2 = -_link_origin(model, f"{side}_foot")[2]
+    ankle = np.array([foot.x, foot.z]) - _rot(foot.pitch, _axle_in_foot(model, side))
+    dx, dz = ankle[0] - h[0], ankle[1] - h[2]
+    d = math.hypot(dx, dz)
+    c = (d * d - l1 * l1 - l2 * l2) / (2 * l1 * l2)
+    if not -1.0 <= c <= 1.0:
+        raise ValueError(f"{side} foot at ({foot.x:.3f}, {foot.z:.3f}) m is out of the leg's reach")
+    knee = math.acos(c)
+    # cumulative pitch of a link = angle of its −z axis from straight down, positive backward
+    line = math.atan2(-dx, -dz)
+    a1 = line - math.atan2(l2 * math.sin(knee), l1 + l2 * math.cos(knee))
+    q = {f"{side}_thigh": a1 - clutch, f"{side}_shin": knee, f"{side}_foot": foot.pitch - (a1 + knee)}
+    for name, v in q.items():
+        lo, hi = model.links[model.index[name]].limits
+        if not lo - 1e-9 <= v <= hi + 1e-9:
+            raise ValueError(f"{name} = {v:.3f} rad is beyond its limits [{lo:.2f}, {hi:.2f}]")
+    return q
+
+
+def posture(model: RobotModel, clutch: float, feet: dict[str, FootPose],
+            base: dict[str, float] | None = None) -> dict[str, float]:
+    """rad, a whole posture: ``base`` (default the model's leg posture) with the clutch at ``clutch``,
+    the legs solved for ``feet`` and the head kept level."""
+    q = dict(model.postures["leg"] if base is None else base)
+    q["torso"] = clutch
+    for side in SIDES:
+        q[f"{side}_hip"] = 0.0
+        q.update(leg_ik(model, side, clutch, feet[side]))
+    lo, hi = model.links[model.index["head"]].limits
+    q["head"] = min(max(-clutch, lo), hi)
+    return q
+
+
+def axle_of(model: RobotModel, q: dict[str, float], side: str) -> FootPose:
+    """The pose of ``side``'s foot in posture ``q`` (forward kinematics)."""
+    T = model.link_transforms(q)[model.index[f"{side}_wheel_in"]]
+    R = T[:3, :3]
+    return FootPose(float(T[0, 3]), float(T[2, 3]), float(math.atan2(R[0, 2], R[2, 2])))
+
+
+def leg_feet(model: RobotModel) -> dict[str, FootPose]:
+    """Foot poses of the model's leg (standing) posture."""
+    q = model.postures["leg"]
+    return {s: axle_of(model, q, s) for s in SIDES}
+
+
+def wheel_feet(model: RobotModel, clutch: float, toe_up: float = TOE_UP) -> dict[str, FootPose]:
+    """Foot poses of the wheel stance: toes up by ``toe_up`` rad about axles at the leg stance's
+    height, moved fore-aft until they are under the whole robot's CoG (x, base frame)."""
+    feet = {s: FootPose(f.x, f.z, -toe_up) for s, f in leg_feet(model).items()}
+    for _ in range(20):
+        cog = model.cog(posture(model, clutch, feet))
+        err = cog[0] - feet["l"].x
+        feet = {s: FootPose(f.x + err, f.z, f.pitch) for s, f in feet.items()}
+        if abs(err) < 1e-6:
+            break
+    return feet
+
+
+def wheel_posture(model: RobotModel, clutch: float, toe_up: float = TOE_UP) -> dict[str, float]:
+    """rad, the wheel-mode posture (see :func:`wheel_feet`) with the clutch at ``clutch``."""
+    return posture(model, clutch, wheel_feet(model, clutch, toe_up))
+
+
+@dataclass(frozen=True)
+class JointTrajectory:
+    """Joint targets sampled in time, linearly interpolated: ``times`` (n,) s, ``values`` (n, k) rad."""
+
+    names: tuple[str, ...]
+    times: np.ndarray
+    values: np.ndarray
+
+    @property
+    def duration(self) -> float:
+        return float(self.times[-1])
+
+    def at(self, t: float) -> dict[str, float]:
+        """rad, joint name → target at ``t`` s (held at the ends)."""
+        row = np.array([np.interp(t, self.times, self.values[:, j]) for j in range(len(self.names))])
+        return dict(zip(self.names, row.tolist(), strict=True))
+
+    def reversed(self) -> JointTrajectory:
+        """The same path backward in time."""
+        return JointTrajectory(self.names, self.duration - self.times[::-1], self.values[::-1].copy())
+
+
+def _smooth(s: float) -> float:
+    """0 → 1 with zero slope at both ends."""
+    s = min(max(s, 0.0), 1.0)
+    return 0.5 - 0.5 * math.cos(math.pi * s)
+
+
+def _trajectory(qs: Sequence[dict[str, float]], times: Sequence[float]) -> JointTrajectory:
+    names = tuple(sorted(qs[0]))
+    return JointTrajectory(names, np.asarray(times, float), np.array([[q[n] for n in names] for q in qs]))
+
+
+def leg_to_wheel(model: RobotModel, clutch_leg: float, clutch_wheel: float, toe_up: float = TOE_UP,
+                 tilt_time: float = 1.5, roll_time: float = 1.5, dt: float = 0.05) -> JointTrajectory:
+    """Leg stance → wheel stance by IK at every sample (``dt`` s), clutch included as ``"torso"``.
+
+    0 … ``tilt_time``: toes up about the axles (which stay put) while the clutch turns from
+    ``clutch_leg`` to ``clutch_wheel``; then over ``roll_time`` the axles roll forward (at constant
+    height) under the CoG. Reverse it for wheel → leg.
+    """
+    start = leg_feet(model)
+    end = wheel_feet(model, clutch_wheel, toe_up)
+    qs, ts = [], []
+    n1, n2 = max(2, round(tilt_time / dt)), max(2, round(roll_time / dt))
+    for i in range(n1 + 1):
+        s = _smooth(i / n1)
+        clutch = clutch_leg + s * (clutch_wheel - clutch_leg)
+        feet = {k: FootPose(f.x, f.z, s * end[k].pitch) for k, f in start.items()}
+        qs.append(posture(model, clutch, feet))
+        ts.append(i / n1 * tilt_time)
+    for i in range(1, n2 + 1):
+        s = _smooth(i / n2)
+        feet = {k: FootPose(f.x + s * (end[k].x - f.x), f.z, end[k].pitch) for k, f in start.items()}
+        qs.append(posture(model, clutch_wheel, feet))
+        ts.append(tilt_time + i / n2 * roll_time)
+    return _trajectory(qs, ts)
+
+
+def ground_height(model: RobotModel, q: dict[str, float], mode: str) -> float:
+    """m, height of the base (CoG frame) origin above the floor in posture ``q``, level, standing on
+    the soles (``mode`` 'leg') or on the wheels ('wheel')."""
+    if mode == "wheel":
+        return float(-model.wheel_contacts(q)[:, 2].min())
+    return float(-model.sole_corners(q)[:, 2].min())
+
+
+@dataclass(frozen=True)
+class Gait:
+    """A walk, generated beforehand: joint targets and, per sample, the support and the body's speed.
+
+    ``support`` (n,) of 'l', 'r' or 'both'; ``speed`` (n,) m/s planned forward speed of the body in
+    its own x; ``steps``: times s at which a swing foot lands (the footsteps).
+    """
+
+    joints: JointTrajectory
+    support: tuple[str, ...]
+    speed: np.ndarray
+    steps: tuple[float, ...]
+    distance: float
+
+    @property
+    def duration(self) -> float:
+        return self.joints.duration
+
+    def support_at(self, t: float) -> str:
+        i = int(np.clip(np.searchsorted(self.joints.times, t, side="right") - 1, 0, len(self.support) - 1))
+        return self.support[i]
+
+    def speed_at(self, t: float) -> float:
+        return float(np.interp(t, self.joints.times, self.speed))
+
+
+def walk_gait(model: RobotModel, distance: float, step_length: float, clutch: float,
+              swing_time: float = SWING_TIME, double_support: float = DOUBLE_SUPPORT_TIME,
+              height: float = STEP_HEIGHT, crouch: float = CROUCH, dt: float = 0.01) -> Gait:
+    """A gait that walks ``distance`` m (negative: backward) along the base's x in steps of at most
+    ``step_length`` m: half a step, full steps, half a step, left foot first.
+
+    During a swing the stance foot is pushed back by the step's advance (the body moves forward) and
+    the swing foot travels twice that on an arc ``height`` m high; in double support nothing moves.
+    The body is lowered by ``crouch`` m (both feet raised in the base frame) before the first step
+    and raised again after the last.
+    """
+    if step_length <= 0:
+        raise ValueError("step_length must be positive")
+    n = max(1, math.ceil(abs(distance) / step_length - 1e-9))
+    s = distance / n
+    advances = [s / 2] + [s] * (n - 1) + [s / 2]  # body advance during each swing
+    stand = leg_feet(model)
+    home = {k: FootPose(f.x, f.z + crouch, f.pitch) for k, f in stand.items()}
+    hips = {k: hip_pitch_joint(model, k, clutch) for k in SIDES}
+    offset = {k: 0.0 for k in SIDES}  # foot x relative to its home, base frame
+    qs: list[dict[str, float]] = []
+    ts: list[float] = []
+    support: list[str] = []
+    speed: list[float] = []
+    steps: list[float] = []
+    t = 0.0
+
+    def sample(feet: dict[str, FootPose], sup: str, v: float) -> None:
+        q = dict(model.postures["leg"])
+        q["torso"] = clutch
+        for k in SIDES:
+            q[f"{k}_hip"] = 0.0
+            q.update(leg_ik(model, k, clutch, feet[k], hips[k]))
+        qs.append(q)
+        ts.append(t)
+        support.append(sup)
+        speed.append(v)
+
+    nc = max(2, round(CROUCH_TIME / dt))
+    sample(stand, "both", 0.0)
+    for j in range(1, nc + 1):
+        t += CROUCH_TIME / nc
+        e = _smooth(j / nc)
+        sample({k: FootPose(f.x, f.z + e * crouch, f.pitch) for k, f in stand.items()}, "both", 0.0)
+    ns = max(2, round(swing_time / dt))
+    nd = max(1, round(double_support / dt))
+    for i, adv in enumerate(advances):
+        swing, stance = ("l", "r") if i % 2 == 0 else ("r", "l")
+        sw0, st0 = offset[swing], offset[stance]
+        st1 = st0 - adv
+        # the swing foot lands a full step ahead of the stance foot; the last one beside it
+        sw1 = st1 if i == len(advances) - 1 else st1 + s
+        for j in range(1, ns + 1):
+            u = j / ns
+            e = _smooth(u)
+            de = 0.5 * math.pi * math.sin(math.pi * u)  # d e / d u
+            # the swing foot rises before it travels and is down only after it has arrived, so it never
+            # drags on the floor against the push of the stance foot
+            ex = _smooth((u - SWING_LIFT) / (1.0 - 2 * SWING_LIFT))
+            feet = {
+                swing: FootPose(home[swing].x + sw0 + ex * (sw1 - sw0), home[swing].z + height * math.sin(math.pi * u),
+                                home[swing].pitch),
+                stance: FootPose(home[stance].x + st0 + e * (st1 - st0), home[stance].z, home[stance].pitch),
+            }
+            t += swing_time / ns
+            sample(feet, stance, -(st1 - st0) * de / swing_time)
+        offset[swing], offset[stance] = sw1, st1
+        steps.append(t)
+        for _ in range(nd):
+            t += double_support / nd
+            sample({k: FootPose(home[k].x + offset[k], home[k].z, home[k].pitch) for k in SIDES}, "both", 0.0)
+    for j in range(1, nc + 1):
+        t += CROUCH_TIME / nc
+        e = _smooth(j / nc)
+        sample({k: FootPose(f.x, f.z + (1.0 - e) * crouch, f.pitch) for k, f in stand.items()}, "both", 0.0)
+    return Gait(_trajectory(qs, ts), tuple(support), np.array(speed), tuple(steps), float(distance))
+
+
+def support_attitude(model: RobotModel, q: dict[str, float], side: str, rpy: np.ndarray) -> tuple[float, float]:
+    """rad, (roll, yaw) of the flight unit that make foot ``side`` level on the ground (eq. 14–15).
+
+    ``q``: the joint angles; ``rpy`` (3,) rad: the flight unit's attitude now (its yaw places the
+    foot's heading on the ground, which the support foot keeps).
+    """
+    from aerohumanoid.control.model import rotation
+
+    Rb = model.link_transforms(q)[model.index[f"{side}_foot"]][:3, :3]  # foot in base frame
+    r, p, y = (float(v) for v in rpy)
+    Rw = rotation((0, 0, 1), y) @ rotation((0, 1, 0), p) @ rotation((1, 0, 0), r)
+    foot_w = Rw @ Rb
+    foot_yaw = math.atan2(foot_w[1, 0], foot_w[0, 0])
+    # the foot level, at its heading: R_world_base = Rz(foot_yaw) · Rb⁻¹
+    base_w = rotation((0, 0, 1), foot_yaw) @ Rb.T
+    roll = math.atan2(base_w[2, 1], base_w[2, 2])
+    yaw = math.atan2(base_w[1, 0], base_w[0, 0])
+    return roll, yaw
