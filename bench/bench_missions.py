@@ -1,6 +1,6 @@
 """Real-time factor of every mission, headless on one core, with its outcome and hover figures.
 
-    python bench/bench_missions.py [missions/NAME.yaml ...] [--seeds N]
+    python bench/bench_missions.py [missions/NAME.yaml ...] [--seeds N] [--contact-rate-always]
 
 Runs each mission through the same runner as ``mission run`` (PyBullet p.DIRECT, camera on) and
 prints robot time, wall time, real-time factor and the report's hover metrics.
@@ -24,10 +24,12 @@ from aerohumanoid.worlds import create
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_once(path: Path, seed: int) -> dict:
+def run_once(path: Path, seed: int, contact_rate_always: bool = False) -> dict:
     compiled = compile_mission(load_mission(path))
     m = compiled.mission
     backend = create(m.world, m.world_params, m.robot, seed, False, camera=load_calibration())
+    if contact_rate_always:
+        backend.air_substeps = backend.substeps
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         result = Runner(compiled, backend, log_path=Path(tmp) / "log.csv", report_path=Path(tmp) / "r.json",
@@ -42,14 +44,17 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("missions", nargs="*", type=Path)
     ap.add_argument("--seeds", type=int, default=1)
+    ap.add_argument("--contact-rate-always", action="store_true",
+                    help="step physics at the contact rate in free flight too (to compare the figures)")
     args = ap.parse_args()
     paths = args.missions or sorted((ROOT / "missions").glob("*.yaml"))
-    print(f"{'mission':16} {'seed':>4} {'outcome':10} {'robot s':>8} {'wall s':>7} {'RTF':>6}  hover RMS pos [m] / att [rad]")
+    print(f"{'mission':16} {'seed':>4} {'outcome':10} {'robot s':>8} {'wall s':>7} {'RTF':>6}  "
+          "hover RMS pos [m] / att [rad]")
     for path in paths:
         rtfs = []
         for seed in range(args.seeds):
             try:
-                res = run_once(path, seed)
+                res = run_once(path, seed, args.contact_rate_always)
             except Exception as e:  # a mission that cannot run yet is reported, not fatal to the bench
                 print(f"{path.stem:16} {seed:>4} cannot run: {type(e).__name__}: {e}")
                 break

@@ -8,7 +8,7 @@ lagged rotor thrusts and reaction torques (PyBullet clears external forces after
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from typing import Any
 
 import numpy as np
@@ -21,11 +21,20 @@ from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode, RobotSt
 from aerohumanoid.worlds.body import Body, build_body
 from aerohumanoid.worlds.camera import StereoCameraModel, render_stereo
 from aerohumanoid.worlds.devices import ForceSensors, Imu, Mocap, Rotors, slew
+from aerohumanoid.worlds.grasp import GraspMonitor
 
 PHYSICS_SUBSTEPS = 2
-"""Physics steps per 100 Hz control tick (200 Hz physics; bench/ shows 400 Hz changes no figure)."""
+"""Physics steps per 100 Hz control tick while the robot touches or nears anything (200 Hz)."""
+AIR_SUBSTEPS = 1
+"""Physics steps per tick while nothing is within CONTACT_MARGIN of the robot: a free multibody
+under thrust integrates at 100 Hz with the same hover figures (bench/bench_sim.py compares them),
+where contacts and the loaded standing posture need 200 Hz."""
+CONTACT_MARGIN = 0.05
+"""m, distance to another body below which the robot is stepped at the contact rate."""
 SOLVER_ITERATIONS = 50
 """Fewer let the 26 position-controlled joints sag, and below 20 the standing robot falls."""
+JOINT_POSITION_GAIN = 0.3
+"""PyBullet position-motor gain of the humanoid's servos (fraction of the error corrected per step)."""
 SOLVER_RESIDUAL = 1e-4
 """Stop iterating once the constraint residual is below this (PyBullet's default 1e-7 costs 40 %)."""
 
@@ -43,6 +52,9 @@ class SimRobot:
         self.model = model or build_model(params)
         self.dt = params.control.dt
         self.substeps = substeps
+        self.air_substeps = AIR_SUBSTEPS
+        """Substeps while nothing is near (set it to ``substeps`` to step at the contact rate always)."""
+        self._active_substeps = substeps
         self.time = 0.0
         self.floor_id = floor_id
         self.world_objects: dict[str, Any] = dict(world_objects or {})
@@ -96,6 +108,14 @@ class SimRobot:
         self.setpoint = FlightSetpoint()
         self.mode = Mode.LEG
         self.holding: str | None = None
+        hands = {side: {self._jidx[f"{side}_hand"], self._jidx[f"{side}_finger"]} for side in ("l", "r")}
+        self.grasp = GraspMonitor(client, bid, hands, {side: self._jidx[f"{side}_finger"] for side in ("l", "r")})
+        """Fixes a held object to the hands while both touch it (DESIGN §5); worlds add graspable objects."""
+        self._grippers_closed = False
+        self.tick_hooks: list[Callable[[], None]] = []
+        """Called after each control tick's physics (world logic: object tracking, the wall's adhesive)."""
+        self.scene: dict[str, Any] = {}
+        """The world's own bodies and devices (evaluation and tests only)."""
         self._last_alphas = np.zeros(3)
         self._sense()
 
@@ -112,6 +132,17 @@ class SimRobot:
         vel = np.asarray(v) - wxr
         rpy = np.asarray(p.getEulerFromQuaternion(quat))
         return pos, R, rpy, vel, R.T @ w
+
+    def _near_contact(self) -> bool:
+        """Whether the robot touches, or is within CONTACT_MARGIN of, any other body."""
+        bid, cl = self.body.id, self.client
+        if p.getContactPoints(bodyA=bid, physicsClientId=cl):
+            return True
+        for i in range(p.getNumBodies(physicsClientId=cl)):
+            other = p.getBodyUniqueId(i, physicsClientId=cl)
+            if other != bid and p.getClosestPoints(bid, other, CONTACT_MARGIN, physicsClientId=cl):
+                return True
+        return False
 
     def _contact_forces(self) -> tuple[float, float]:
         """N, true normal force on each foot (sole and wheels) from the floor."""
@@ -169,6 +200,10 @@ class SimRobot:
 
     def set_grippers(self, closed: bool) -> None:
         self.set_joint_targets({"l_finger": 0.02 if closed else 0.0, "r_finger": 0.02 if closed else 0.0})
+        self._grippers_closed = closed
+        if not closed:  # the grasp constraint goes at release (DESIGN §5)
+            self.grasp.release()
+            self.holding = None
 
     def set_clutch(self, angle: float | None) -> None:
         self._clutch_goal = angle
@@ -194,7 +229,7 @@ class SimRobot:
         self._act_cmd = slew(self._act_cmd, self._act_goal, step)
         p.setJointMotorControlArray(self.body.id, self._act_idx, p.POSITION_CONTROL,
                                     targetPositions=self._act_cmd.tolist(), forces=self._act_force,
-                                    positionGains=[0.3] * len(self._act_idx),
+                                    positionGains=[JOINT_POSITION_GAIN] * len(self._act_idx),
                                     velocityGains=[1.0] * len(self._act_idx), physicsClientId=self.client)
         if self._clutch_goal is None:
             p.setJointMotorControl2(self.body.id, self._clutch_idx, p.VELOCITY_CONTROL, targetVelocity=0.0,
@@ -222,8 +257,12 @@ class SimRobot:
                                     positionGains=[0.5] * 3, velocityGains=[1.0] * 3, physicsClientId=cl)
         self._apply_joint_commands()
         thrust_cmd = cmd.thrusts if self.setpoint.mode != FlightMode.OFF else np.zeros(3)
-        sub_dt = self.dt / self.substeps
-        for _ in range(self.substeps):
+        substeps = self.substeps if self._near_contact() else min(self.substeps, self.air_substeps)
+        if substeps != self._active_substeps:
+            p.setPhysicsEngineParameter(fixedTimeStep=self.dt / substeps, physicsClientId=cl)
+            self._active_substeps = substeps
+        sub_dt = self.dt / substeps
+        for _ in range(substeps):
             thrust = self.rotors.command(thrust_cmd, sub_dt)
             reaction = self.rotors.reaction_torques()
             states = p.getLinkStates(bid, self._servo_idx, physicsClientId=cl)
@@ -240,6 +279,9 @@ class SimRobot:
                                       physicsClientId=cl)
             p.stepSimulation(physicsClientId=cl)
         self.time += self.dt
+        self.holding = self.grasp.update(self._grippers_closed, self.dt)
+        for hook in self.tick_hooks:
+            hook()
         self._sense()
 
     def telemetry(self) -> dict[str, float | str]:
@@ -248,8 +290,11 @@ class SimRobot:
         row: dict[str, float | str] = {"mode": self.mode.value}
         row.update(zip(("x", "y", "z"), map(float, pos), strict=True))
         row.update(zip(("roll", "pitch", "yaw"), map(float, rpy), strict=True))
-        row.update(zip(("x_des", "y_des", "z_des"), map(float, sp.position), strict=True))
-        row.update(zip(("roll_des", "pitch_des", "yaw_des"), map(float, sp.rpy), strict=True))
+        flying = sp.mode != FlightMode.OFF  # no pose is desired while the rotors are off: nan, not 0
+        row.update(zip(("x_des", "y_des", "z_des"), (float(v) if flying else math.nan for v in sp.position),
+                       strict=True))
+        row.update(zip(("roll_des", "pitch_des", "yaw_des"), (float(v) if flying else math.nan for v in sp.rpy),
+                       strict=True))
         row.update(zip(("thrust_1", "thrust_2", "thrust_3"), map(float, self.rotors.thrust), strict=True))
         row.update(zip(("alpha_1", "alpha_2", "alpha_3"), map(float, self._last_alphas), strict=True))
         fl, fr = self._state.foot_forces
@@ -257,6 +302,10 @@ class SimRobot:
         row["clutch"] = float(self._state.clutch_angle)
         row["true_contact_left"], row["true_contact_right"] = map(float, self._true_contact)
         row["flight_mode"] = sp.mode.value
+        row["holding"] = self.holding or ""
+        for obj in self.world_objects.values():  # objects' true poses, for evaluation (as true_contact_*)
+            if hasattr(obj, "telemetry"):
+                row.update(obj.telemetry())
         return row
 
     def close(self) -> None:

@@ -1,0 +1,276 @@
+"""``pick``: pick an object with both arms and grippers (paper IV-C, object transportation).
+
+The object's pose comes from the world (``ctx.world_objects``, motion capture, as the paper gave
+it). Both hands' grip points — the open finger pads, a little outside the object's two side faces,
+near its face towards the robot — are solved by the model's dual-arm IK (control/arm_ik.py). If
+either is out of reach the step fails at once, before anything moves. Otherwise: reach (a pre-grasp
+behind the grip, then the grip), close the grippers until both hands touch the object (the robot's
+``holding``), lift it by ``lift`` along the world z, and verify physically that it is held: both hands
+still in contact and the object risen with the hands.
+
+Frames: world (x forward from the start, z up); base = the CoG frame, posed by the sensed state.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Protocol, runtime_checkable
+
+import numpy as np
+from pydantic import Field
+
+from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
+from aerohumanoid.behaviors.perceive import pose_matrix
+from aerohumanoid.control.arm_ik import DualArmIK, DualArmSolution, GripTarget
+from aerohumanoid.control.types import Mode
+
+ARM_SPEED = 1.0
+"""rad/s, arm joints while reaching."""
+LIFT_SPEED = 0.4
+"""rad/s, arm joints while lifting."""
+CLEARANCE = 0.006
+"""m, open finger pad to the object's side face at the grip (the finger travels 0.02 m)."""
+GRIP_INSET = 0.015
+"""m, grip point from the object's face towards the robot (the pad is 0.02 m long)."""
+PREGRASP_BACK = 0.04
+"""m, the pre-grasp is this far behind the grip, towards the robot."""
+APPROACH_STEPS = 5
+"""IK waypoints of the straight approach from the pre-grasp to the grasp (joint paths between
+far-apart solutions may sweep the hands into the object)."""
+GRIP_HEIGHTS = 8
+"""candidate grip heights from the object's centre up to just below its top."""
+POSITION_TOL = 0.005
+"""m, IK grip-point error that still counts as reachable."""
+CLOSING_TOL = np.radians(20.0)
+"""rad, IK closing-direction error that still counts as reachable: off-centre objects need the upper
+arm's roll, which tilts the pads (a 5-DoF arm cannot keep them square); a tilted pad still grips."""
+JOINT_TOL = 0.05
+"""rad, measured arm joints within this of their targets: the arm is there."""
+MOVE_TIME = 5.0
+"""s, longest an arm motion may take."""
+CLOSE_TIME = 2.0
+"""s, longest the grippers may take to make both hands touch."""
+SQUEEZE_TIME = 0.3
+"""s, grippers keep closing after both touch, before lifting."""
+FOLLOW = 0.7
+"""the object must rise at least this fraction of ``lift`` with the hands."""
+UPRIGHT = np.cos(np.radians(20.0))
+"""an object tilted more than 20° from upright is not picked."""
+
+
+@runtime_checkable
+class WorldObject(Protocol):
+    """An object as the world gives it to behaviours (motion capture)."""
+
+    name: str
+    size: tuple[float, ...]
+    """m, full extents (depth x, width y, height z) along the object's own axes."""
+    mass: float
+    """kg."""
+
+    def pose(self) -> np.ndarray:
+        """(4, 4) measured pose of the object's centre, world frame."""
+        ...
+
+
+class PickArgs(Args):
+    object: str = Field(description="name of a world object to pick with both arms")
+    lift: float = Field(0.04, gt=0.0, le=0.1, description="how high to lift it once gripped",
+                        json_schema_extra={"unit": "m"})
+
+
+@dataclass(frozen=True)
+class GripPlan:
+    """Where the hands go, as arm joint targets (rad): the pre-grasp behind the grip, the straight
+    approach from there to the grasp (waypoints, the grasp last), and the lift."""
+
+    pregrasp: DualArmSolution
+    approach: tuple[DualArmSolution, ...]
+    grasp: DualArmSolution
+    lift: DualArmSolution
+    height: float
+    """m, grip height above the object's centre."""
+
+
+def world_object(ctx: Context, name: str) -> WorldObject | None:
+    """The world's object ``name`` if it is one the robot can track, else None."""
+    obj: Any = ctx.world_objects.get(name)
+    return obj if isinstance(obj, WorldObject) else None
+
+
+def base_pose(ctx: Context) -> np.ndarray:
+    """(4, 4) sensed pose of the base (CoG) frame in the world (mocap position, IMU attitude)."""
+    s = ctx.state
+    return pose_matrix(s.position, s.rpy)
+
+
+def plan_grip(ik: DualArmIK, T_wb: np.ndarray, T_wo: np.ndarray, size: tuple[float, ...],  # noqa: N803
+              torso: float, q0: dict[str, float], lift: float) -> tuple[GripPlan | None, str]:
+    """The grip plan for an upright box of full ``size`` (3,) m posed ``T_wo`` (4, 4) seen from a robot
+    posed ``T_wb``, or (None, why not)."""
+    R_wb, R_wo = T_wb[:3, :3], T_wo[:3, :3]
+    if R_wo[:, 2] @ np.array([0.0, 0.0, 1.0]) < UPRIGHT:
+        return None, "it is not upright"
+    lateral, forward = R_wb[:, 1], R_wb[:, 0]
+    # grip across whichever horizontal axis of the object lies closest to the robot's left-right
+    across = 1 if abs(R_wo[:, 1] @ lateral) >= abs(R_wo[:, 0] @ lateral) else 0
+    g = R_wo[:, across] * np.sign(R_wo[:, across] @ lateral)  # towards the robot's left
+    a = R_wo[:, 1 - across] * np.sign(R_wo[:, 1 - across] @ forward)  # away from the robot
+    width, depth, height = size[across], size[1 - across], size[2]
+    up = np.array([0.0, 0.0, 1.0])
+    c = T_wo[:3, 3]
+    inv = np.linalg.inv(T_wb)
+
+    def to_base(pw: np.ndarray) -> np.ndarray:
+        return inv[:3, :3] @ pw + inv[:3, 3]
+
+    def targets(z: float, back: float) -> tuple[GripTarget, GripTarget]:
+        near = c + a * (-depth / 2 + GRIP_INSET - back) + up * z
+        point = inv[:3, :3] @ (a - up)
+        out = []
+        for s in (1.0, -1.0):
+            pw = near + s * g * (width / 2 + CLEARANCE)
+            out.append(GripTarget(to_base(pw), inv[:3, :3] @ (-s * g), point))
+        return out[0], out[1]
+
+    top = height / 2 - 0.012
+    best: GripPlan | None = None
+    worst_err = np.inf
+    for z in np.linspace(0.0, max(top, 0.0), GRIP_HEIGHTS):
+        grasp = ik.solve(*targets(z, 0.0), torso, q0)
+        if not grasp.ok(POSITION_TOL, CLOSING_TOL):
+            worst_err = min(worst_err, grasp.position_error)
+            continue
+        path = [grasp]
+        for back in np.linspace(0.0, PREGRASP_BACK, APPROACH_STEPS + 1)[1:]:
+            path.append(ik.solve(*targets(z, float(back)), torso, path[-1].joints))
+        pre = path[-1]
+        approach = tuple(reversed(path[:-1]))
+        lt, rt = targets(z, 0.0)
+        lifted = ik.solve(GripTarget(lt.position + inv[:3, :3] @ up * lift, lt.closing, lt.pointing),
+                          GripTarget(rt.position + inv[:3, :3] @ up * lift, rt.closing, rt.pointing),
+                          torso, grasp.joints)
+        if all(w.ok(POSITION_TOL * 2, CLOSING_TOL) for w in path) and lifted.ok(POSITION_TOL * 2, CLOSING_TOL):
+            best = GripPlan(pre, approach, grasp, lifted, float(z))
+            break
+        worst_err = min(worst_err, max(pre.position_error, lifted.position_error))
+    if best is None:
+        return None, f"it is out of reach of both hands (grip {worst_err:.3f} m from the nearest reachable)"
+    return best, ""
+
+
+class Pick(Behavior):
+    name = "pick"
+    Args = PickArgs
+    summary = "Pick an object with both arms and grippers (paper IV-C): IK reach, grip, lift, verify."
+    needs_modes = frozenset({Mode.LEG})
+    needs_holding = False
+    phases = ("reach", "grasp", "lift", "verify")
+
+    @classmethod
+    def leaves_holding(cls, args: Args, holding: str | None) -> str | None:
+        assert isinstance(args, PickArgs)
+        return args.object
+
+    def on_enter(self, ctx: Context) -> None:
+        a = self.args
+        assert isinstance(a, PickArgs)
+        self.set_phase(ctx, "reach")
+        self._error: str | None = None
+        self._t = 0.0
+        self._closed = False
+        obj = world_object(ctx, a.object)
+        if obj is None:
+            self._error = f"no trackable object named '{a.object}' in this world"
+            return
+        self._obj = obj
+        s = ctx.state
+        if s.holding is not None:
+            self._error = f"the hands already hold '{s.holding}'"
+            return
+        T_wo = obj.pose()
+        self._z0 = float(T_wo[2, 3])
+        ik = DualArmIK(ctx.robot.model)
+        plan, why = plan_grip(ik, base_pose(ctx), T_wo, obj.size, s.joints.get("torso", 0.0), dict(s.joints),
+                              a.lift)
+        if plan is None:
+            self._error = f"cannot pick '{a.object}': {why}"
+            return
+        self._plan = plan
+        self._ik = ik
+        self._waypoints = [plan.pregrasp, *plan.approach]
+        self._move(ctx, self._waypoints.pop(0).joints, ARM_SPEED)
+
+    def _move(self, ctx: Context, q: dict[str, float], speed: float) -> None:
+        ctx.robot.set_joint_targets(q, speed=speed)
+        self._goal = q
+        self._move_t = 0.0
+
+    def _arrived(self, ctx: Context) -> bool:
+        joints = ctx.state.joints
+        return max(abs(joints[k] - v) for k, v in self._goal.items()) < JOINT_TOL
+
+    def _offset(self, ctx: Context) -> np.ndarray:
+        """(3,) m, the object's centre from the middle of the two grip points, world frame (measured)."""
+        s = ctx.state
+        T_wb = base_pose(ctx)
+        left, right = self._ik.grips(s.joints, s.joints.get("torso", 0.0))
+        mid = T_wb[:3, :3] @ ((left + right) / 2) + T_wb[:3, 3]
+        return self._obj.pose()[:3, 3] - mid
+
+    def tick(self, ctx: Context) -> Outcome | None:
+        if self._error is not None:
+            return self.fail(self._error)
+        a = self.args
+        s = ctx.state
+        self._t += ctx.dt
+        self._move_t += ctx.dt
+        if self.phase == "reach":
+            if self._arrived(ctx) and self._move_t > 0.1:
+                if self._waypoints:
+                    self._move(ctx, self._waypoints.pop(0).joints, ARM_SPEED / 2)
+                else:
+                    ctx.robot.set_grippers(True)
+                    self._closed = True
+                    self.set_phase(ctx, "grasp")
+                    self._move_t = 0.0
+            elif self._move_t > MOVE_TIME:
+                return self.fail("the arms did not reach the grip (joints off their targets)")
+        elif self.phase == "grasp":
+            if s.holding == a.object:
+                if not hasattr(self, "_held_t"):
+                    self._held_t = self._move_t
+                if self._move_t - self._held_t >= SQUEEZE_TIME:
+                    self._grip_offset = self._offset(ctx)
+                    self.set_phase(ctx, "lift")
+                    self._move(ctx, self._plan.lift.joints, LIFT_SPEED)
+            elif self._move_t > CLOSE_TIME:
+                return self.fail(f"the grippers closed but both hands did not touch '{a.object}'")
+        elif self.phase == "lift":
+            if s.holding != a.object:
+                return self.fail(f"'{a.object}' slipped out of the hands while lifting")
+            if self._arrived(ctx) and self._move_t > 0.1:
+                self.set_phase(ctx, "verify")
+                self._move_t = 0.0
+            elif self._move_t > MOVE_TIME:
+                return self.fail("the arms did not reach the lift (joints off their targets)")
+        elif self.phase == "verify":
+            if self._move_t < 0.3:  # let the object settle in the hands
+                return None
+            if s.holding != a.object:
+                return self.fail(f"'{a.object}' slipped out of the hands")
+            rise = float(self._obj.pose()[2, 3]) - self._z0
+            moved = float(np.linalg.norm(self._offset(ctx) - self._grip_offset))
+            if rise < FOLLOW * a.lift or moved > 0.01:
+                return self.fail(f"'{a.object}' did not move with the hands (rose {rise * 1000:.0f} mm of "
+                                 f"{a.lift * 1000:.0f}; shifted {moved * 1000:.0f} mm in the hands)")
+            ctx.say(f"picked '{a.object}' (rose {rise * 1000:.0f} mm with the hands)")
+            return Outcome.SUCCEEDED
+        return None
+
+    def on_exit(self, ctx: Context, outcome: Outcome) -> None:
+        if outcome != Outcome.SUCCEEDED and self._closed and ctx.state.holding is None:
+            ctx.robot.set_grippers(False)  # nothing in the hands: open them again
+
+
+__all__ = ["GripPlan", "Pick", "PickArgs", "WorldObject", "base_pose", "plan_grip", "world_object"]

@@ -1,0 +1,209 @@
+"""Dual-arm inverse kinematics of the humanoid's 5-DoF arms, from the kinematic model (pure numpy).
+
+Each arm is the chain torso → shoulder (pitch, y) → upper arm (roll, x) → elbow (yaw, z) → forearm
+(pitch, y) → hand (pitch, y) → finger (prismatic gripper). The IK places the **grip point** — the
+centre of the finger pad's inner face with the gripper open — at a target, with the finger's
+closing direction along a wanted direction (into the object's side face). Five joints for three
+position and two closing-axis coordinates leave the hand's turn about the closing axis free: a soft
+preference for the hand's long axis (``pointing``) fixes it.
+
+Solved by damped least squares on the stacked, weighted task errors with analytic Jacobians
+(revolute joints: ∂p/∂θ = z × (p − o), ∂d/∂θ = z × d), joint limits enforced by clipping, from a few
+starting postures; the best solution is kept. All frames are the base (CoG) frame unless said
+otherwise; the torso's clutch angle is given, not solved for.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass
+
+import numpy as np
+
+from aerohumanoid.control.model import RobotModel, rotation
+
+ARM_JOINTS: tuple[str, ...] = ("shoulder", "upper_arm", "elbow", "forearm", "hand")
+"""Joint names of one arm, without the side prefix, base to hand."""
+FINGER_PAD = 0.003
+"""m, half thickness of the finger pad across the closing direction (model: 6 mm finger)."""
+FINGER_PAD_DEPTH = 0.01
+"""m, pad centre below the finger's joint frame along the hand's long axis (model finger shape)."""
+W_POSITION = 1.0
+"""weight of the grip point's position error (m)."""
+W_CLOSING = 0.05
+"""weight of the closing-direction error (unit-vector difference ≈ rad): 5° ≈ 4 mm."""
+W_POINTING = 0.01
+"""weight of the soft hand-pointing preference."""
+DAMPING = 0.01
+"""damped-least-squares λ."""
+
+
+@dataclass(frozen=True)
+class GripTarget:
+    """Where one hand should grip, in the base (CoG) frame."""
+
+    position: np.ndarray
+    """(3,) m, grip point: the open finger pad's inner face centre."""
+    closing: np.ndarray
+    """(3,) unit direction in which the finger closes (into the object's side face)."""
+    pointing: np.ndarray | None = None
+    """(3,) preferred direction of the hand's long axis (hand −z), soft; None: no preference."""
+
+
+@dataclass(frozen=True)
+class ArmSolution:
+    """One arm's IK result."""
+
+    joints: dict[str, float]
+    """rad, the arm's five joints by full name (e.g. ``l_shoulder``)."""
+    position_error: float
+    """m, grip point to target."""
+    closing_error: float
+    """rad, angle between the finger's closing direction and the wanted one."""
+
+    def ok(self, position_tol: float = 0.005, closing_tol: float = np.radians(10.0)) -> bool:
+        return self.position_error <= position_tol and self.closing_error <= closing_tol
+
+
+@dataclass(frozen=True)
+class DualArmSolution:
+    left: ArmSolution
+    right: ArmSolution
+
+    @property
+    def joints(self) -> dict[str, float]:
+        """rad, all ten arm joints."""
+        return {**self.left.joints, **self.right.joints}
+
+    @property
+    def position_error(self) -> float:
+        """m, the worse of the two grip points."""
+        return max(self.left.position_error, self.right.position_error)
+
+    @property
+    def closing_error(self) -> float:
+        return max(self.left.closing_error, self.right.closing_error)
+
+    def ok(self, position_tol: float = 0.005, closing_tol: float = np.radians(10.0)) -> bool:
+        return self.left.ok(position_tol, closing_tol) and self.right.ok(position_tol, closing_tol)
+
+
+class ArmChain:
+    """One arm's kinematic chain read from the model; FK and Jacobians of its grip point."""
+
+    def __init__(self, model: RobotModel, side: str) -> None:
+        if side not in ("l", "r"):
+            raise ValueError(f"side must be 'l' or 'r', got {side!r}")
+        self.side = side
+        self.sign = 1.0 if side == "l" else -1.0
+        self.names = [f"{side}_{j}" for j in ARM_JOINTS]
+        links = model.links
+        self._torso = links[model.index["torso"]]
+        self._links = [links[model.index[n]] for n in self.names]
+        self._finger = links[model.index[f"{side}_finger"]]
+        self.limits = np.array([lk.limits for lk in self._links])
+        # the pad's inner face centre, finger frame; the finger closes along its joint axis
+        close = np.asarray(self._finger.axis, float)
+        self._pad = close * FINGER_PAD + np.array([0.0, 0.0, -FINGER_PAD_DEPTH])
+        self._close_local = close
+
+    def names_of(self, q: Mapping[str, float]) -> np.ndarray:
+        """(5,) rad, this arm's joints from a joint dict (missing: 0)."""
+        return np.array([float(q.get(n, 0.0)) for n in self.names])
+
+    def frames(self, q: np.ndarray, torso_angle: float) -> tuple[list[np.ndarray], np.ndarray]:
+        """(joint frames (4, 4) ×5, finger frame (4, 4)) in the base frame, gripper open."""
+        T = np.eye(4)
+        T[:3, 3] = self._torso.origin
+        T[:3, :3] = rotation(self._torso.axis, torso_angle)
+        out = []
+        for lk, angle in zip(self._links, q, strict=True):
+            local = np.eye(4)
+            local[:3, 3] = lk.origin
+            local[:3, :3] = rotation(lk.axis, float(angle))
+            T = T @ local
+            out.append(T)
+        local = np.eye(4)
+        local[:3, 3] = self._finger.origin
+        return out, T @ local
+
+    def grip(self, q: np.ndarray, torso_angle: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(grip point (3,) m, closing direction (3,), hand long axis (3,)) in the base frame."""
+        _, F = self.frames(q, torso_angle)
+        R = F[:3, :3]
+        return F[:3, :3] @ self._pad + F[:3, 3], R @ self._close_local, -R[:, 2]
+
+    def _residual(self, q: np.ndarray, torso_angle: float, target: GripTarget
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        frames, F = self.frames(q, torso_angle)
+        R = F[:3, :3]
+        p = R @ self._pad + F[:3, 3]
+        c = R @ self._close_local
+        a = -R[:, 2]
+        axes = [Tj[:3, :3] @ np.asarray(lk.axis, float) for Tj, lk in zip(frames, self._links, strict=True)]
+        origins = [Tj[:3, 3] for Tj in frames]
+        Jp = np.column_stack([np.cross(z, p - o) for z, o in zip(axes, origins, strict=True)])
+        Jc = np.column_stack([np.cross(z, c) for z in axes])
+        Ja = np.column_stack([np.cross(z, a) for z in axes])
+        ct = np.asarray(target.closing, float)
+        ct = ct / np.linalg.norm(ct)
+        e = [W_POSITION * (np.asarray(target.position, float) - p), W_CLOSING * (ct - c)]
+        J = [W_POSITION * Jp, W_CLOSING * Jc]
+        if target.pointing is not None:
+            at = np.asarray(target.pointing, float)
+            at = at / np.linalg.norm(at)
+            e.append(W_POINTING * (at - a))
+            J.append(W_POINTING * Ja)
+        return np.concatenate(e), np.vstack(J)
+
+    def solve(self, target: GripTarget, torso_angle: float, q0: np.ndarray | None = None,
+              iterations: int = 150) -> ArmSolution:
+        """The joints (within limits) that best place the grip point at ``target``."""
+        starts = [np.zeros(5) if q0 is None else np.asarray(q0, float)]
+        # arm down, arm forward, arm forward-down (shoulder pitch negative swings the arm forward)
+        starts += [np.array([-0.3, 0.0, 0.0, -0.6, 0.0]), np.array([-1.6, 0.0, 0.0, -0.2, 0.0]),
+                   np.array([-1.0, 0.0, 0.0, -0.8, -0.3])]
+        best: tuple[float, np.ndarray] | None = None
+        for q in starts:
+            q = np.clip(q.copy(), self.limits[:, 0], self.limits[:, 1])
+            for _ in range(iterations):
+                e, J = self._residual(q, torso_angle, target)
+                dq = J.T @ np.linalg.solve(J @ J.T + DAMPING**2 * np.eye(len(e)), e)
+                q = np.clip(q + dq, self.limits[:, 0], self.limits[:, 1])
+                if np.linalg.norm(dq) < 1e-7:
+                    break
+            cost = float(np.linalg.norm(self._residual(q, torso_angle, target)[0]))
+            if best is None or cost < best[0]:
+                best = (cost, q)
+        assert best is not None
+        q = best[1]
+        p, c, _ = self.grip(q, torso_angle)
+        ct = np.asarray(target.closing, float) / np.linalg.norm(target.closing)
+        return ArmSolution(
+            joints={n: float(v) for n, v in zip(self.names, q, strict=True)},
+            position_error=float(np.linalg.norm(np.asarray(target.position, float) - p)),
+            closing_error=float(np.arccos(np.clip(c @ ct, -1.0, 1.0))),
+        )
+
+
+class DualArmIK:
+    """Both arms of a model: :meth:`solve` places each grip point at its target."""
+
+    def __init__(self, model: RobotModel) -> None:
+        self.left = ArmChain(model, "l")
+        self.right = ArmChain(model, "r")
+
+    def solve(self, left: GripTarget, right: GripTarget, torso_angle: float,
+              q0: Mapping[str, float] | None = None) -> DualArmSolution:
+        """Both arms' joints; ``q0`` (joint dict, rad) seeds the search (e.g. the measured joints)."""
+        q0 = q0 or {}
+        return DualArmSolution(self.left.solve(left, torso_angle, self.left.names_of(q0) if q0 else None),
+                               self.right.solve(right, torso_angle, self.right.names_of(q0) if q0 else None))
+
+    def grips(self, q: Mapping[str, float], torso_angle: float) -> tuple[np.ndarray, np.ndarray]:
+        """(left, right) grip points (3,) m, base frame, for joints ``q``."""
+        return (self.left.grip(self.left.names_of(q), torso_angle)[0],
+                self.right.grip(self.right.names_of(q), torso_angle)[0])
+
+
+__all__ = ["ARM_JOINTS", "ArmChain", "ArmSolution", "DualArmIK", "DualArmSolution", "GripTarget"]
