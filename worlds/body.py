@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 import pybullet as p
@@ -34,47 +35,30 @@ class Body:
 
 def _shape_ids(client: int, shapes: tuple[Shape, ...], visual: bool) -> tuple[int, int]:
     """(collision id, visual id) of a link's shapes (−1 where none)."""
-    if not shapes:
-        return -1, -1
-    coll = [s for s in shapes if s.collide]
     kinds = {"box": p.GEOM_BOX, "cylinder": p.GEOM_CYLINDER, "sphere": p.GEOM_SPHERE}
 
-    def args(s: Shape) -> dict[str, object]:
-        if s.kind == "box":
-            return {"halfExtents": [v / 2 for v in s.size]}
-        if s.kind == "cylinder":
-            return {"radius": s.size[0], "height": s.size[1]}
-        return {"radius": s.size[0]}
+    def arrays(group: list[Shape]) -> dict[str, list[Any]]:
+        """The per-shape lists that create{Collision,Visual}ShapeArray share."""
+        return {
+            "shapeTypes": [kinds[s.kind] for s in group],
+            "halfExtents": [[v / 2 for v in s.size] if s.kind == "box" else [0.0, 0.0, 0.0] for s in group],
+            "radii": [s.size[0] if s.kind != "box" else 0.0 for s in group],
+            "lengths": [s.size[1] if s.kind == "cylinder" else 0.0 for s in group],
+        }
 
-    def orient(s: Shape) -> tuple[float, ...]:
-        return _CYL_ALONG_Y if s.kind == "cylinder" else (0.0, 0.0, 0.0, 1.0)
+    def frames(group: list[Shape], prefix: str) -> dict[str, list[Any]]:
+        return {f"{prefix}FramePositions": [list(s.offset) for s in group],
+                f"{prefix}FrameOrientations": [list(_CYL_ALONG_Y if s.kind == "cylinder" else (0, 0, 0, 1))
+                                               for s in group]}
 
-    cid = -1
-    if coll:
-        cid = p.createCollisionShapeArray(
-            shapeTypes=[kinds[s.kind] for s in coll],
-            halfExtents=[[v / 2 for v in s.size] if s.kind == "box" else [0, 0, 0] for s in coll],
-            radii=[s.size[0] if s.kind != "box" else 0.0 for s in coll],
-            lengths=[s.size[1] if s.kind == "cylinder" else 0.0 for s in coll],
-            collisionFramePositions=[list(s.offset) for s in coll],
-            collisionFrameOrientations=[list(orient(s)) for s in coll],
-            physicsClientId=client,
-        ) if len(coll) > 1 else p.createCollisionShape(
-            kinds[coll[0].kind], collisionFramePosition=list(coll[0].offset),
-            collisionFrameOrientation=list(orient(coll[0])), physicsClientId=client, **args(coll[0]),
-        )
+    coll = [s for s in shapes if s.collide]
+    cid = -1 if not coll else p.createCollisionShapeArray(**arrays(coll), **frames(coll, "collision"),
+                                                         physicsClientId=client)
     vid = -1
-    if visual:
-        vid = p.createVisualShapeArray(
-            shapeTypes=[kinds[s.kind] for s in shapes],
-            halfExtents=[[v / 2 for v in s.size] if s.kind == "box" else [0, 0, 0] for s in shapes],
-            radii=[s.size[0] if s.kind != "box" else 0.0 for s in shapes],
-            lengths=[s.size[1] if s.kind == "cylinder" else 0.0 for s in shapes],
-            rgbaColors=[list(s.color) for s in shapes],
-            visualFramePositions=[list(s.offset) for s in shapes],
-            visualFrameOrientations=[list(orient(s)) for s in shapes],
-            physicsClientId=client,
-        )
+    if visual and shapes:
+        vis = list(shapes)
+        vid = p.createVisualShapeArray(**arrays(vis), **frames(vis, "visual"),
+                                       rgbaColors=[list(s.color) for s in vis], physicsClientId=client)
     return cid, vid
 
 
