@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import csv
 import io
 import json
 import tempfile
@@ -21,6 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from aerohumanoid.mission.cli import main
+from aerohumanoid.mission.logs import columns as col
+from aerohumanoid.mission.logs import in_state as state
+from aerohumanoid.mission.logs import read_rows
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 WEIGHT = 3.343 * 9.80665
@@ -31,17 +33,7 @@ def run(name: str, seed: int, out: Path) -> tuple[int, dict, list[dict[str, str]
     with contextlib.redirect_stdout(io.StringIO()):
         rc = main(["run", str(MISSIONS / f"{name}.yaml"), "--seed", str(seed), "--report", str(report),
                    "--log", str(log)])
-    with open(log, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return rc, json.loads(report.read_text()), rows
-
-
-def col(rows: list[dict[str, str]], *names: str) -> np.ndarray:
-    return np.array([[float(r[n]) for n in names] for r in rows])
-
-
-def state(rows: list[dict[str, str]], prefix: str) -> list[dict[str, str]]:
-    return [r for r in rows if r["state"] == prefix or r["state"].startswith(prefix + "/")]
+    return rc, json.loads(report.read_text()), read_rows(log)
 
 
 def walk_figures(rows: list[dict[str, str]]) -> dict[str, float]:

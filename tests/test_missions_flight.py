@@ -2,16 +2,12 @@
 
 from __future__ import annotations
 
-import csv
-import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from scenario import MISSIONS, assert_standing, col, run_mission
 
-from aerohumanoid.mission.cli import main
-
-MISSIONS = Path(__file__).resolve().parents[1] / "missions"
 PAPER_HOVER_RMS_POS = np.array([0.0208, 0.0262, 0.0125])
 PAPER_HOVER_RMS_ATT = np.array([0.0147, 0.0278, 0.0557])
 
@@ -19,28 +15,7 @@ pytestmark = pytest.mark.scenario
 
 
 def _run(name: str, tmp_path: Path, *extra: str) -> tuple[int, dict, list[dict[str, str]]]:
-    report, log = tmp_path / f"{name}.json", tmp_path / f"{name}.csv"
-    rc = main(["run", str(MISSIONS / f"{name}.yaml"), "--report", str(report), "--log", str(log), *extra])
-    with open(log, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return rc, json.loads(report.read_text()), rows
-
-
-def _col(rows: list[dict[str, str]], *names: str) -> np.ndarray:
-    return np.array([[float(r[n]) for n in names] for r in rows])
-
-
-def _assert_standing(rows: list[dict[str, str]], weight: float) -> None:
-    """The last second: rotors off, both feet carry weight, upright, at standing height."""
-    last = rows[-100:]
-    assert all(r["flight_mode"] == "off" for r in last)
-    feet = _col(last, "true_contact_left", "true_contact_right")
-    assert feet.min() > 0.2 * weight, feet.min(axis=0)
-    assert feet.sum(axis=1).mean() == pytest.approx(weight, rel=0.05)
-    att = _col(last, "roll", "pitch")
-    assert np.abs(att).max() < 0.1
-    z = _col(last, "z")
-    assert np.all(np.abs(z - 0.279) < 0.01)
+    return run_mission(MISSIONS / f"{name}.yaml", tmp_path, *extra)
 
 
 def test_hover_mission_beats_the_paper(tmp_path: Path) -> None:
@@ -50,8 +25,8 @@ def test_hover_mission_beats_the_paper(tmp_path: Path) -> None:
     assert [s["name"] for s in report["steps"]] == ["transform_0", "hover", "land"]
     hover = [r for r in rows if r["state"].startswith("hover") and r["state"].endswith("hover")]
     assert len(hover) >= 2990  # 30 s at 100 Hz
-    pos = _col(hover, "x_des", "y_des", "z_des") - _col(hover, "x", "y", "z")
-    att = _col(hover, "roll_des", "pitch_des", "yaw_des") - _col(hover, "roll", "pitch", "yaw")
+    pos = col(hover, "x_des", "y_des", "z_des") - col(hover, "x", "y", "z")
+    att = col(hover, "roll_des", "pitch_des", "yaw_des") - col(hover, "roll", "pitch", "yaw")
     rms_pos = np.sqrt((pos**2).mean(axis=0))
     rms_att = np.sqrt((att**2).mean(axis=0))
     # the log's own errors and the report's metric agree; position beats half the paper's figures,
@@ -61,9 +36,9 @@ def test_hover_mission_beats_the_paper(tmp_path: Path) -> None:
     assert np.all(rms_pos < PAPER_HOVER_RMS_POS / 2), rms_pos
     assert np.all(rms_att < PAPER_HOVER_RMS_ATT), rms_att
     # it really flew: feet off the floor at 1 m the whole hover
-    assert np.all(_col(hover, "true_contact_left", "true_contact_right") == 0)
-    assert np.all(np.abs(_col(hover, "z")[:, 0] - 1.0) < 0.05)
-    _assert_standing(rows, weight=3.343 * 9.80665)
+    assert np.all(col(hover, "true_contact_left", "true_contact_right") == 0)
+    assert np.all(np.abs(col(hover, "z")[:, 0] - 1.0) < 0.05)
+    assert_standing(rows, min_share=0.2)
 
 
 def test_waypoints_mission_reaches_every_corner(tmp_path: Path) -> None:
@@ -73,8 +48,8 @@ def test_waypoints_mission_reaches_every_corner(tmp_path: Path) -> None:
     for name, (x, y, yaw) in corners.items():
         at = [r for r in rows if name in r["state"] and r["state"].endswith("hover")]
         assert at, f"never hovered at {name}"
-        xyz = _col(at, "x", "y", "z")
+        xyz = col(at, "x", "y", "z")
         assert np.abs(xyz - [x, y, 1.2]).max() < 0.05, (name, xyz.mean(axis=0))
-        yaw_err = np.angle(np.exp(1j * (_col(at, "yaw")[:, 0] - np.radians(yaw))))
+        yaw_err = np.angle(np.exp(1j * (col(at, "yaw")[:, 0] - np.radians(yaw))))
         assert np.abs(yaw_err).max() < np.radians(8), name
-    _assert_standing(rows, weight=3.343 * 9.80665)
+    assert_standing(rows, min_share=0.2)

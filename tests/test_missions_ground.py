@@ -7,7 +7,6 @@ the floor, and the barrier.
 
 from __future__ import annotations
 
-import csv
 import json
 from pathlib import Path
 from typing import Any
@@ -15,13 +14,12 @@ from typing import Any
 import numpy as np
 import pybullet as p
 import pytest
+from scenario import MISSIONS, STAND_Z, WEIGHT, assert_standing, run_mission
+from scenario import col as _col
+from scenario import in_state as _in
 
 import aerohumanoid.worlds as worlds
-from aerohumanoid.mission.cli import main
 
-MISSIONS = Path(__file__).resolve().parents[1] / "missions"
-WEIGHT = 3.343 * 9.80665
-STAND_Z = 0.279
 PAPER_WALK_SPEED = 0.003
 PAPER_WHEEL_SPEED = 0.4
 PAPER_CONTACT_RMS = 0.80  # N (81.9 gf)
@@ -63,32 +61,13 @@ def probe(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.setattr(worlds, "create", lambda *a, **k: ContactProbe(real(*a, **k)))
 
 
-def _run(file: Path, tmp_path: Path, *extra: str) -> tuple[int, dict, list[dict[str, str]]]:
-    report, log = tmp_path / f"{file.stem}.json", tmp_path / f"{file.stem}.csv"
-    rc = main(["run", str(file), "--report", str(report), "--log", str(log), *extra])
-    with open(log, newline="") as f:
-        rows = list(csv.DictReader(f))
-    return rc, json.loads(report.read_text()), rows
-
-
-def _col(rows: list[dict[str, str]], *names: str) -> np.ndarray:
-    return np.array([[float(r[n]) for n in names] for r in rows])
-
-
-def _in(rows: list[dict[str, str]], state: str) -> list[dict[str, str]]:
-    return [r for r in rows if r["state"] == state or r["state"].startswith(state + "/")]
+_run = run_mission
 
 
 def _assert_standing(rows: list[dict[str, str]]) -> None:
-    """The last second: rotors off, both soles carry weight, upright, at standing height."""
-    last = rows[-100:]
-    assert all(r["flight_mode"] == "off" for r in last)
-    feet = _col(last, "true_contact_left", "true_contact_right")
-    assert feet.min() > 0.15 * WEIGHT, feet.min(axis=0)
-    assert feet.sum(axis=1).mean() == pytest.approx(WEIGHT, rel=0.05)
-    assert _col(last, "sole_force").min() > 0.3 * WEIGHT
-    assert np.abs(_col(last, "roll", "pitch")).max() < 0.1
-    assert np.all(np.abs(_col(last, "z") - STAND_Z) < 0.01)
+    """The last second: standing on the feet (see scenario.assert_standing), the soles carrying weight."""
+    assert_standing(rows, min_share=0.15)
+    assert _col(rows[-100:], "sole_force").min() > 0.3 * WEIGHT
 
 
 def _assert_on_wheels(rows: list[dict[str, str]]) -> None:

@@ -1,0 +1,40 @@
+"""Helpers for the end-to-end mission tests: run a mission through the CLI and read its log."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from aerohumanoid.mission.cli import main
+from aerohumanoid.mission.logs import Rows, in_state, read_rows
+from aerohumanoid.mission.logs import columns as col
+
+MISSIONS = Path(__file__).resolve().parents[1] / "missions"
+WEIGHT = 3.343 * 9.80665
+"""N, the robot's weight without payload."""
+STAND_Z = 0.279
+"""m, the CoG frame's height when standing on the feet."""
+
+__all__ = ["MISSIONS", "STAND_Z", "WEIGHT", "assert_standing", "col", "in_state", "run_mission"]
+
+
+def run_mission(file: Path, tmp_path: Path, *extra: str) -> tuple[int, dict, Rows]:
+    """(exit code, report, log rows) of ``mission run FILE`` with the log and report in tmp_path."""
+    report, log = tmp_path / f"{file.stem}.json", tmp_path / f"{file.stem}.csv"
+    rc = main(["run", str(file), "--report", str(report), "--log", str(log), *extra])
+    return rc, json.loads(report.read_text()), read_rows(log)
+
+
+def assert_standing(rows: Rows, weight: float = WEIGHT, min_share: float = 0.15) -> None:
+    """The last second: rotors off, each foot carries at least ``min_share`` of the weight and both
+    together all of it, upright, at standing height."""
+    last = rows[-100:]
+    assert all(r["flight_mode"] == "off" for r in last)
+    feet = col(last, "true_contact_left", "true_contact_right")
+    assert feet.min() > min_share * weight, feet.min(axis=0)
+    assert feet.sum(axis=1).mean() == pytest.approx(weight, rel=0.05)
+    assert np.abs(col(last, "roll", "pitch")).max() < 0.1
+    assert np.all(np.abs(col(last, "z") - STAND_Z) < 0.01)
