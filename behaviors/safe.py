@@ -33,7 +33,8 @@ class SafeStop(Behavior):
     def on_enter(self, ctx: Context) -> None:
         mode = ctx.state.mode
         if mode in (Mode.AIR, Mode.WHEEL):
-            ctx.say(f"safe stop: {mode.value} mode, standing on the feet")
+            what = "landing on the feet" if mode == Mode.AIR else "stopping and standing on the feet"
+            ctx.say(f"safe stop: in {mode.value} mode, {what}")
             self._inner = Transform(Transform.Args(to="leg"))
             self._inner.on_enter(ctx)
             self._follow()
