@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict
 from aerohumanoid.control.model import RobotModel
 from aerohumanoid.control.params import RobotParams
 from aerohumanoid.control.types import FlightSetpoint, Mode, RobotState
+from aerohumanoid.perception.calibration import StereoCalibration
 
 
 class Outcome(str, enum.Enum):
@@ -42,6 +43,8 @@ class Robot(Protocol):
     """The kinematic model built from ``params`` (postures, forward kinematics)."""
     setpoint: FlightSetpoint
     """The flight setpoint last given (FlightMode.OFF at start)."""
+    camera: StereoCalibration | None
+    """The head stereo camera's calibration (None: this robot has no camera)."""
 
     def state(self) -> RobotState:
         """The sensed state now."""

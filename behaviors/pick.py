@@ -52,8 +52,13 @@ CLOSE_TIME = 2.0
 """s, longest the grippers may take to make both hands touch."""
 SQUEEZE_TIME = 0.3
 """s, grippers keep closing after both touch, before lifting."""
-FOLLOW = 0.7
-"""the object must rise at least this fraction of ``lift`` with the hands."""
+FOLLOW = 0.5
+"""the hands (measured) must rise at least this fraction of ``lift`` (the arms sag under a load)."""
+WITH_HANDS = 0.01
+"""m, the object's rise may differ from the hands' by this much."""
+IN_HANDS = 0.02
+"""m, how far the object may shift in the hands while lifted (a tall one, gripped high, swings a little
+about the grip line)."""
 UPRIGHT = np.cos(np.radians(20.0))
 """an object tilted more than 20° from upright is not picked."""
 
@@ -210,13 +215,16 @@ class Pick(Behavior):
         joints = ctx.state.joints
         return max(abs(joints[k] - v) for k, v in self._goal.items()) < JOINT_TOL
 
-    def _offset(self, ctx: Context) -> np.ndarray:
-        """(3,) m, the object's centre from the middle of the two grip points, world frame (measured)."""
+    def _hands(self, ctx: Context) -> np.ndarray:
+        """(3,) m, world: the middle of the two grip points, from the measured joints (FK)."""
         s = ctx.state
         T_wb = base_pose(ctx)
         left, right = self._ik.grips(s.joints, s.joints.get("torso", 0.0))
-        mid = T_wb[:3, :3] @ ((left + right) / 2) + T_wb[:3, 3]
-        return self._obj.pose()[:3, 3] - mid
+        return T_wb[:3, :3] @ ((left + right) / 2) + T_wb[:3, 3]
+
+    def _offset(self, ctx: Context) -> np.ndarray:
+        """(3,) m, the object's centre from the middle of the two grip points, world frame (measured)."""
+        return self._obj.pose()[:3, 3] - self._hands(ctx)
 
     def tick(self, ctx: Context) -> Outcome | None:
         if self._error is not None:
@@ -242,6 +250,7 @@ class Pick(Behavior):
                     self._held_t = self._move_t
                 if self._move_t - self._held_t >= SQUEEZE_TIME:
                     self._grip_offset = self._offset(ctx)
+                    self._hands0 = self._hands(ctx)
                     self.set_phase(ctx, "lift")
                     self._move(ctx, self._plan.lift.joints, LIFT_SPEED)
             elif self._move_t > CLOSE_TIME:
@@ -260,10 +269,13 @@ class Pick(Behavior):
             if s.holding != a.object:
                 return self.fail(f"'{a.object}' slipped out of the hands")
             rise = float(self._obj.pose()[2, 3]) - self._z0
+            hands = float(self._hands(ctx)[2] - self._hands0[2])
             moved = float(np.linalg.norm(self._offset(ctx) - self._grip_offset))
-            if rise < FOLLOW * a.lift or moved > 0.01:
-                return self.fail(f"'{a.object}' did not move with the hands (rose {rise * 1000:.0f} mm of "
-                                 f"{a.lift * 1000:.0f}; shifted {moved * 1000:.0f} mm in the hands)")
+            if hands < FOLLOW * a.lift:
+                return self.fail(f"the arms did not lift (hands rose {hands * 1000:.0f} mm of {a.lift * 1000:.0f})")
+            if abs(rise - hands) > WITH_HANDS or moved > IN_HANDS:
+                return self.fail(f"'{a.object}' did not move with the hands (it rose {rise * 1000:.0f} mm, the "
+                                 f"hands {hands * 1000:.0f} mm; it shifted {moved * 1000:.0f} mm in them)")
             ctx.say(f"picked '{a.object}' (rose {rise * 1000:.0f} mm with the hands)")
             return Outcome.SUCCEEDED
         return None

@@ -170,15 +170,15 @@ class PlaceOnWall(Behavior):
         if self._obj is None:
             self._error = "the hands hold no object the robot can track"
             return
-        calib = getattr(robot, "camera", None)
+        calib = robot.camera
         if calib is None:
-            from aerohumanoid.perception.calibration import load_calibration
-
-            calib = load_calibration()
+            self._error = "this robot has no head camera calibration to look for the marker with"
+            return
         settings = StereoSettings() if a.marker_size is None else StereoSettings(marker_size=a.marker_size)
         self._detector = StereoMarkerDetector(calib, settings)
         # present the object: low and forward, face level; the head looks down at the wall
         ik = DualArmIK(robot.model)
+        self._carry = {k: v for k, v in s.joints.items() if robot.model.links[robot.model.index[k]].group == "arm"}
         torso = s.joints.get("torso", 0.0)
         targets = []
         for chain in (ik.left, ik.right):
@@ -397,7 +397,8 @@ class PlaceOnWall(Behavior):
                 self._back_to = self._ref + n * (self._pushed + BACK_AWAY)
                 self._next(ctx, "back_away")
                 return
-        if self._stall.update(s.t, s.position, pushing=True):
+        # once the reference stops the robot stops too: that is no contact
+        if self._stall.update(s.t, s.position, pushing=bool(np.any(self._vel))):
             if ctx.metrics is not None:
                 ctx.metrics.put("placement_pitch_error", abs(pitch_err))
             ctx.say(f"contact (stall) after pushing {self._pushed:.3f} m; object pitch error "
@@ -405,6 +406,12 @@ class PlaceOnWall(Behavior):
             self._ref = np.array(s.position, float) + self._push_dir * PRESS_DEPTH
             self._vel = np.zeros(3)
             self._next(ctx, "hold")
+
+    def on_exit(self, ctx: Context, outcome: Outcome) -> None:
+        if outcome != Outcome.SUCCEEDED and ctx.state.holding is not None and getattr(self, "_carry", None):
+            # still holding: carry it as it was carried in, clear of the legs for a landing
+            ctx.robot.set_joint_targets(self._carry, speed=ARM_SPEED)
+            ctx.robot.set_joint_targets({"head": ctx.robot.model.postures["air"].get("head", 0.0)}, speed=ARM_SPEED)
 
     def _back_away(self, ctx: Context) -> Outcome | None:
         s = ctx.state

@@ -8,10 +8,13 @@ world: wall
 world_params:
   marker: {id: "${wall_marker}", size: 0.10, position: ["${marker_x}", "${marker_y}", "${marker_z}"]}
   wall: "${wall}"
+  plate: {position: ["${plate_x}", "${plate_y}", 0.189], size: [0.16, 0.14, 0.06], mass: 0.06}
 params:
   marker: 7           # the ArUco id the mission looks for
   wall_marker: 7      # the id printed on the wall (another id: the marker is absent)
   wall: true          # false: the marker hangs with no wall behind it
+  plate_x: 0.21       # the plate on its stand, centre (its top 0.219 m above the floor)
+  plate_y: 0.0
   marker_x: 1.5
   marker_y: 0.0
   marker_z: 1.2

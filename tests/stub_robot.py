@@ -26,6 +26,7 @@ class StubRobot:
         self.params = params or load_robot_params()
         self.model = build_model(self.params)
         self.setpoint = FlightSetpoint()
+        self.camera = None
         self.mode = mode
         self.ticks = 0
         self.time = 0.0

@@ -22,7 +22,10 @@ import pybullet as p
 GRASP_FORCE = 20.0
 """N, the largest force each hand's constraint transmits (≈ 2 × 5 N squeeze × friction, with margin)."""
 SLIP_TIME = 0.05
-"""s, a hand out of contact this long ends the grasp (contact points flicker for a substep or so)."""
+"""s, a hand out of touch this long ends the grasp."""
+TOUCH_DISTANCE = 0.002
+"""m, while held a hand still touches the object within this gap: the fixed constraint holds the pads
+at ~0 mm, where PyBullet's contact points come and go from one step to the next."""
 
 
 def _com_pose(client: int, body: int, link: int) -> tuple[np.ndarray, np.ndarray]:
@@ -83,9 +86,14 @@ class GraspMonitor:
         """Make body ``body`` graspable under ``name``."""
         self.objects[name] = body
 
-    def touching(self, body: int) -> tuple[bool, bool]:
-        """(left hand touches ``body``, right hand touches it)."""
-        links = {c[3] for c in p.getContactPoints(bodyA=self.robot, bodyB=body, physicsClientId=self.client)}
+    def touching(self, body: int, within: float = 0.0) -> tuple[bool, bool]:
+        """(left hand touches ``body``, right hand touches it): a contact point, or with ``within`` > 0
+        m, a gap of at most that."""
+        if within > 0.0:
+            pts = p.getClosestPoints(self.robot, body, within, physicsClientId=self.client)
+        else:
+            pts = p.getContactPoints(bodyA=self.robot, bodyB=body, physicsClientId=self.client)
+        links = {c[3] for c in pts}
         return bool(links & self.hands["l"]), bool(links & self.hands["r"])
 
     def update(self, closed: bool, dt: float) -> str | None:
@@ -94,7 +102,7 @@ class GraspMonitor:
             self.release()
             return None
         if self.held is not None:
-            left, right = self.touching(self.objects[self.held])
+            left, right = self.touching(self.objects[self.held], TOUCH_DISTANCE)
             self._lost = 0.0 if (left and right) else self._lost + dt
             if self._lost >= SLIP_TIME - 1e-9:
                 self.release()
@@ -117,4 +125,4 @@ class GraspMonitor:
         self._lost = 0.0
 
 
-__all__ = ["GRASP_FORCE", "SLIP_TIME", "GraspMonitor", "fix_in_place"]
+__all__ = ["GRASP_FORCE", "SLIP_TIME", "TOUCH_DISTANCE", "GraspMonitor", "fix_in_place"]

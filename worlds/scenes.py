@@ -181,12 +181,8 @@ def _on_stand(robot: SimRobot, name: str, position: Sequence[float], size: Seque
     return _track(robot, body, name, size, mass)
 
 
-def _camera(robot: SimRobot) -> None:
-    """The head camera's calibration: the packaged one if the world was built without one."""
-    if robot.camera is None:
-        from aerohumanoid.perception.calibration import load_calibration
-
-        robot.camera = load_calibration()
+DEFAULT_DICTIONARY = "DICT_4X4_50"
+"""ArUco dictionary of markers in a world built without a camera calibration."""
 
 
 def build_wall(robot: SimRobot, params: WallParams) -> dict[str, Any]:
@@ -197,9 +193,8 @@ def build_wall(robot: SimRobot, params: WallParams) -> dict[str, Any]:
     out: dict[str, Any] = {"plate": plate}
     m = params.marker
     if m is not None:
-        _camera(robot)
-        assert robot.camera is not None
-        dictionary = getattr(robot.camera, "dictionary", "DICT_4X4_50")
+        # the marker is printed from the camera's dictionary (the world is built to be seen by it)
+        dictionary = robot.camera.dictionary if robot.camera is not None else DEFAULT_DICTIONARY
         mx, my, mz = m.position
         quat = facing_quaternion((-1.0, 0.0, 0.0))
         marker = add_marker(client, dictionary, m.id, m.size, m.position, quat)

@@ -1,0 +1,211 @@
+"""Manipulation parts on their own: the dual-arm IK against the model's forward kinematics, the grasp
+constraint (only while both hands touch, gone at release), the wall's adhesive (only face-on), and
+``pick`` in PyBullet judged on what the object physically did."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pybullet as p
+import pytest
+
+from aerohumanoid.behaviors.base import Context, Outcome
+from aerohumanoid.behaviors.pick import Pick, WorldObject
+from aerohumanoid.behaviors.place_on_wall import object_pitch
+from aerohumanoid.control.arm_ik import DualArmIK, GripTarget
+from aerohumanoid.control.model import build_model
+from aerohumanoid.control.params import load_robot_params
+from aerohumanoid.perception import load_calibration
+from aerohumanoid.worlds.grasp import fix_in_place
+from aerohumanoid.worlds.scenes import add_box
+from aerohumanoid.worlds.world import create
+
+PARAMS = load_robot_params()
+MODEL = build_model(PARAMS)
+TORSO = MODEL.postures["leg"]["torso"]
+
+
+# ---------------------------------------------------------------- IK (pure numpy)
+
+@pytest.mark.parametrize("grip", [(0.13, 0.0, -0.09), (0.15, 0.02, -0.07), (0.14, -0.03, -0.08), (0.11, 0.0, -0.12)])
+def test_ik_places_both_grip_points_where_the_model_says(grip) -> None:
+    ik = DualArmIK(MODEL)
+    x, y, z = grip
+    left = GripTarget(np.array([x, y + 0.076, z]), np.array([0.0, -1.0, 0.0]), np.array([1.0, 0.0, -1.0]))
+    right = GripTarget(np.array([x, y - 0.076, z]), np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, -1.0]))
+    sol = ik.solve(left, right, TORSO)
+    assert sol.ok(0.005, math.radians(20)), (sol.position_error, math.degrees(sol.closing_error))
+    # the model's own FK (all links) puts the finger pads there too
+    q = {**MODEL.postures["leg"], **sol.joints}
+    T = MODEL.link_transforms(q)
+    for side, target, s in (("l", left, 1.0), ("r", right, -1.0)):
+        F = T[MODEL.index[f"{side}_finger"]]
+        pad = F[:3, :3] @ np.array([0.0, -s * 0.003, -0.01]) + F[:3, 3]
+        assert np.linalg.norm(pad - target.position) < 0.005
+        for name, value in sol.joints.items():
+            lo, hi = MODEL.links[MODEL.index[name]].limits
+            assert lo - 1e-9 <= value <= hi + 1e-9
+
+
+def test_ik_reports_a_target_beyond_the_arm_as_unreachable() -> None:
+    ik = DualArmIK(MODEL)
+    far = ik.solve(GripTarget(np.array([0.35, 0.076, -0.05]), np.array([0.0, -1.0, 0.0])),
+                   GripTarget(np.array([0.35, -0.076, -0.05]), np.array([0.0, 1.0, 0.0])), TORSO)
+    assert not far.ok()
+    assert far.position_error > 0.1
+
+
+# ---------------------------------------------------------------- PyBullet: grasp and adhesive
+
+def _step(robot, seconds: float) -> None:
+    for _ in range(round(seconds / robot.dt)):
+        robot.step()
+
+
+def test_grippers_closing_on_nothing_hold_nothing() -> None:
+    robot = create("wall", {}, PARAMS, seed=1, camera=load_calibration())
+    try:
+        _step(robot, 0.2)
+        robot.set_grippers(True)  # arms hang by the legs, far from the plate
+        _step(robot, 1.0)
+        assert robot.state().holding is None
+        assert p.getNumConstraints(physicsClientId=robot.client) == 0
+    finally:
+        robot.close()
+
+
+def _press(robot, plate, pitch: float) -> None:
+    """Hold the plate at ``pitch`` like a hand would (a force-limited fixed constraint to the world)
+    and move it 4 cm into the wall over 1 s."""
+    client = robot.client
+    quat = p.getQuaternionFromEuler([0.0, pitch, 0.0])
+    p.resetBasePositionAndOrientation(plate.body, [0.90, 0.0, 0.3], quat, physicsClientId=client)
+    hand = p.createConstraint(plate.body, -1, -1, -1, p.JOINT_FIXED, [0, 0, 0], [0, 0, 0], [0.90, 0.0, 0.3],
+                              childFrameOrientation=quat, physicsClientId=client)
+    p.changeConstraint(hand, maxForce=5.0, physicsClientId=client)
+    for i in range(100):
+        p.changeConstraint(hand, [0.90 + 0.0004 * i, 0.0, 0.3], quat, maxForce=5.0, physicsClientId=client)
+        robot.step()
+    p.removeConstraint(hand, physicsClientId=client)
+
+
+def test_the_wall_adhesive_takes_face_on_only() -> None:
+    robot = create("wall", {"marker": {"position": [1.0, 0.0, 0.3]}}, PARAMS, seed=1, camera=load_calibration())
+    try:
+        adhesive = robot.scene["adhesive"]
+        plate = robot.world_objects["plate"]
+        _press(robot, plate, math.radians(10.0))  # edge first: no bond, it falls once let go
+        assert adhesive.bond is None
+        _step(robot, 1.0)
+        assert plate.true_pose()[2, 3] < 0.1
+        _press(robot, plate, 0.0)  # face on: it sticks where it was pressed
+        assert adhesive.bond is not None
+        _step(robot, 1.0)
+        centre, n = adhesive.face()
+        assert abs(centre[0] - 1.001) < 0.003 and n[0] > math.cos(math.radians(3))
+        assert plate.true_pose()[2, 3] == pytest.approx(0.3, abs=0.005)  # it hangs there
+    finally:
+        robot.close()
+
+
+def test_fix_in_place_does_not_move_either_body() -> None:
+    client = p.connect(p.DIRECT)
+    try:
+        a = add_box(client, (0.1, 0.1, 0.1), 0.0, (0.0, 0.0, 0.5), (1, 1, 1, 1))
+        b = add_box(client, (0.05, 0.05, 0.05), 0.1, (0.2, 0.05, 0.6), (1, 1, 1, 1),
+                    orientation=p.getQuaternionFromEuler([0.3, -0.2, 1.0]))
+        before = p.getBasePositionAndOrientation(b, physicsClientId=client)
+        fix_in_place(client, a, -1, b, 100.0)
+        p.setGravity(0, 0, -9.8, physicsClientId=client)
+        for _ in range(100):
+            p.stepSimulation(physicsClientId=client)
+        after = p.getBasePositionAndOrientation(b, physicsClientId=client)
+        np.testing.assert_allclose(after[0], before[0], atol=2e-3)
+        assert abs(abs(np.dot(after[1], before[1])) - 1.0) < 1e-4
+    finally:
+        p.disconnect(client)
+
+
+# ---------------------------------------------------------------- pick in PyBullet
+
+def _run(robot, behavior, seconds: float) -> tuple[Outcome | None, Context]:
+    ctx = Context(robot=robot, dt=robot.dt, world_objects=robot.world_objects)
+    behavior.on_enter(ctx)
+    outcome = None
+    for _ in range(round(seconds / robot.dt)):
+        outcome = behavior.tick(ctx)
+        if outcome is not None:
+            break
+        robot.step()
+    behavior.on_exit(ctx, outcome or Outcome.TIMEOUT)
+    return outcome, ctx
+
+
+@pytest.mark.parametrize("world,name,params", [
+    ("wall", "plate", {}),
+    ("wall", "plate", {"plate": {"position": [0.22, 0.03, 0.2]}}),
+    ("transport", "box", {}),
+    ("transport", "box", {"box": {"position": [0.18, -0.02]}}),
+])
+def test_pick_lifts_the_object_with_both_hands(world, name, params) -> None:
+    robot = create(world, params, PARAMS, seed=2, camera=load_calibration())
+    try:
+        obj = robot.world_objects[name]
+        assert isinstance(obj, WorldObject)
+        z0 = obj.true_pose()[2, 3]
+        pick = Pick(Pick.Args(object=name, lift=0.04))
+        outcome, ctx = _run(robot, pick, 15.0)
+        assert outcome == Outcome.SUCCEEDED, pick.message
+        assert robot.state().holding == name
+        assert p.getNumConstraints(physicsClientId=robot.client) == 2  # one per hand
+        assert obj.true_pose()[2, 3] - z0 > 0.02
+        assert abs(math.degrees(object_pitch(obj.true_pose()))) < 10
+        # the robot still stands on both feet, upright
+        left, right = robot.state().foot_forces
+        assert min(left, right) > 0.15 * PARAMS.weight
+        assert max(abs(robot.truth()["rpy"][:2])) < 0.1
+        # it is held, not resting: a second later it is still up with the hands
+        _step(robot, 1.0)
+        assert obj.true_pose()[2, 3] - z0 > 0.02
+        # release: the constraints go; the arms lowered, the object is back on its support
+        robot.set_grippers(False)
+        assert p.getNumConstraints(physicsClientId=robot.client) == 0
+        _step(robot, 0.5)
+        robot.set_joint_targets(MODEL.joint_targets("leg"), speed=1.0)
+        _step(robot, 2.0)
+        assert robot.state().holding is None
+        assert obj.true_pose()[2, 3] - z0 < 0.01
+    finally:
+        robot.close()
+
+
+@pytest.mark.parametrize("where", [[0.45, 0.0, 0.189], [0.21, 0.15, 0.189], [0.21, 0.0, 0.06]])
+def test_pick_out_of_reach_fails_before_anything_moves(where) -> None:
+    robot = create("wall", {"plate": {"position": where}}, PARAMS, seed=2, camera=load_calibration())
+    try:
+        plate = robot.world_objects["plate"]
+        _step(robot, 0.5)  # the plate settles on its stand
+        before = plate.true_pose()
+        joints = dict(robot.state().joints)
+        outcome, ctx = _run(robot, Pick(Pick.Args(object="plate")), 3.0)
+        assert outcome == Outcome.FAILED
+        _step(robot, 1.0)
+        after = plate.true_pose()
+        np.testing.assert_allclose(after[:3, 3], before[:3, 3], atol=1e-3)
+        assert np.arccos(np.clip((np.trace(after[:3, :3].T @ before[:3, :3]) - 1) / 2, -1, 1)) < 0.01
+        after = robot.state().joints
+        assert max(abs(after[k] - joints[k]) for k in joints if "shoulder" in k or "forearm" in k) < 0.02
+        assert robot.state().holding is None
+    finally:
+        robot.close()
+
+
+def test_pick_of_a_missing_object_fails_with_its_name() -> None:
+    robot = create("wall", {}, PARAMS, seed=2, camera=load_calibration())
+    try:
+        pick = Pick(Pick.Args(object="mug"))
+        outcome, _ = _run(robot, pick, 1.0)
+        assert outcome == Outcome.FAILED and "mug" in pick.message
+    finally:
+        robot.close()
