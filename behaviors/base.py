@@ -11,7 +11,7 @@ from __future__ import annotations
 import enum
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any, ClassVar, Protocol
+from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
@@ -19,7 +19,9 @@ from pydantic import BaseModel, ConfigDict
 from aerohumanoid.control.model import RobotModel
 from aerohumanoid.control.params import RobotParams
 from aerohumanoid.control.types import FlightSetpoint, Mode, RobotState
-from aerohumanoid.perception.calibration import StereoCalibration
+
+if TYPE_CHECKING:  # only for the annotation: importing perception loads OpenCV (0.3 s)
+    from aerohumanoid.perception.calibration import StereoCalibration
 
 
 class Outcome(str, enum.Enum):

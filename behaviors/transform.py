@@ -20,6 +20,11 @@ the heel force sensors and the pose (measured joints and attitude through the mo
 the wheels carry the target force and the soles are clear of the floor, in leg mode both feet carry
 weight with the soles flat, in the air both sensors read nothing; and the clutch is at the mode's
 angle. Otherwise it ends ``failed`` with the reason.
+
+Each mode's clutch angle and posture come from the clutch-angle design (paper II-E, eq. 13):
+:func:`aerohumanoid.control.clutch.cached_clutch_choice` of the robot's model, computed once per model
+and process (what ``mission design`` reports). The wheel posture there is this behaviour's own
+(control/gait.py IK, reachable by the leg → wheel path from the leg angle).
 """
 
 from __future__ import annotations
@@ -34,6 +39,7 @@ from pydantic import Field
 from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
 from aerohumanoid.behaviors.fly import current_reference
 from aerohumanoid.control import gait, ground
+from aerohumanoid.control.clutch import WHEEL_SOLE_CLEARANCE, ClutchChoice, cached_clutch_choice
 from aerohumanoid.control.params import GRAVITY
 from aerohumanoid.control.trajectory import Line
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
@@ -68,8 +74,9 @@ POSTURE_SPEED = 1.0
 """rad/s, joint speed when changing posture in the air."""
 CLUTCH_TOLERANCE = 0.05
 """rad, measured clutch angle vs the mode's angle."""
-SOLE_CLEARANCE = 0.001
-"""m, soles at least this far above the wheels' contact: only the wheels touch (wheel mode)."""
+SOLE_CLEARANCE = WHEEL_SOLE_CLEARANCE
+"""m, soles at least this far above the wheels' contact: only the wheels touch (wheel mode); the
+clutch design requires the same of the wheel posture."""
 FLAT_SOLE = 0.1
 """rad, soles within this of level: feet flat (leg mode)."""
 CONTACT_BAND = 0.5
@@ -84,10 +91,21 @@ class TransformArgs(Args):
                           json_schema_extra={"unit": "m"})
 
 
+def mode_clutch(ctx: Context, mode: str) -> ClutchChoice:
+    """The clutch design of locomotion mode ``mode`` ('leg', 'wheel', 'air') for the robot's model:
+    ``.chosen`` rad the clutch angle, ``.posture`` rad the joint targets (cached per model)."""
+    return cached_clutch_choice(ctx.robot.model, mode)  # type: ignore[arg-type]
+
+
+def clutch_angle(ctx: Context, mode: str) -> float:
+    """rad, the clutch angle of locomotion mode ``mode`` (see :func:`mode_clutch`)."""
+    return mode_clutch(ctx, mode).chosen
+
+
 def standing_height(ctx: Context) -> float:
     """m, height of the CoG frame above the floor when standing level on the feet (leg posture)."""
     model = ctx.robot.model
-    return float(-model.sole_corners(model.postures["leg"])[:, 2].min())
+    return float(-model.sole_corners(mode_clutch(ctx, "leg").posture)[:, 2].min())
 
 
 def wheel_setpoint(ctx: Context, pos: np.ndarray, yaw: float, vel: np.ndarray | None = None,
@@ -123,7 +141,7 @@ def wheel_contact_problem(ctx: Context) -> str | None:
     tilt = max(abs(s.rpy[0]), abs(s.rpy[1]))
     if tilt > MAX_TILT:
         return f"tilted {math.degrees(tilt):.0f}°"
-    clutch = robot.params.clutch.angle("wheel")
+    clutch = clutch_angle(ctx, "wheel")
     if abs(s.clutch_angle - clutch) > CLUTCH_TOLERANCE:
         return f"clutch at {math.degrees(s.clutch_angle):.0f}°, not {math.degrees(clutch):.0f}°"
     return None
@@ -141,7 +159,7 @@ def _leg_contact_problem(ctx: Context) -> str | None:
     sole = ground.sole_tilt(robot.model, s.joints, s.rpy)
     if sole > FLAT_SOLE:
         return f"the soles are not flat (tilted {math.degrees(sole):.0f}°)"
-    clutch = robot.params.clutch.angle("leg")
+    clutch = clutch_angle(ctx, "leg")
     if abs(s.clutch_angle - clutch) > CLUTCH_TOLERANCE:
         return f"clutch at {math.degrees(s.clutch_angle):.0f}°, not {math.degrees(clutch):.0f}°"
     return None
@@ -169,29 +187,40 @@ class Transform(Behavior):
         self.set_phase(ctx, "prepare")
         robot = ctx.robot
         model = robot.model
-        clutch = robot.params.clutch
         s = ctx.state
         key = (self._from, self._to)
+        self._design_problem: str | None = None
+        if self._from == self._to:
+            return
+        # each mode's design is computed when first needed (wheel costs ~1 s, once per process)
+        bad = [m.value for m in (self._from, self._to) if not mode_clutch(ctx, m.value).feasible]
+        if bad:
+            self._design_problem = (f"the clutch design has no valid angle for {' and '.join(bad)} mode "
+                                    "(paper eq. 13; see `mission design`)")
+            return
         if key in ((Mode.LEG, Mode.AIR), (Mode.WHEEL, Mode.AIR)):
             start, self._yaw = current_reference(ctx)
             if self._from == Mode.LEG:
-                robot.set_clutch(clutch.angle("air"))
-                robot.set_joint_targets(_servo_targets(ctx, model.postures["air"]), speed=POSTURE_SPEED)
+                air = mode_clutch(ctx, "air")
+                robot.set_clutch(air.chosen)
+                robot.set_joint_targets(_servo_targets(ctx, air.posture), speed=POSTURE_SPEED)
                 start = np.array(s.position, float)
                 self._yaw = float(s.rpy[2])
             self._hold = start
             self._air_posture = self._from == Mode.LEG
             robot.set_flight(self._setpoint(self._hold, reset=self._from == Mode.LEG))
         elif key in ((Mode.AIR, Mode.LEG), (Mode.AIR, Mode.WHEEL)):
-            wheel = self._to == Mode.WHEEL
-            if wheel:
-                self._q_wheel = gait.wheel_posture(model, clutch.angle("wheel"))
-                robot.set_clutch(clutch.angle("wheel"))
+            to_wheel = self._to == Mode.WHEEL
+            if to_wheel:
+                wheel = mode_clutch(ctx, "wheel")
+                self._q_wheel = wheel.posture
+                robot.set_clutch(wheel.chosen)
                 robot.set_joint_targets(_servo_targets(ctx, self._q_wheel), speed=POSTURE_SPEED)
                 self._stand_z = gait.ground_height(model, self._q_wheel, "wheel")
             else:
-                robot.set_clutch(clutch.angle("leg"))
-                robot.set_joint_targets(_servo_targets(ctx, model.postures["leg"]), speed=POSTURE_SPEED)
+                leg = mode_clutch(ctx, "leg")
+                robot.set_clutch(leg.chosen)
+                robot.set_joint_targets(_servo_targets(ctx, leg.posture), speed=POSTURE_SPEED)
                 self._stand_z = standing_height(ctx)
             start, self._yaw = current_reference(ctx)
             above = np.array([start[0], start[1], self._stand_z + APPROACH])
@@ -200,12 +229,13 @@ class Transform(Behavior):
         elif key == (Mode.LEG, Mode.WHEEL):
             self._hold = np.array(s.position, float)
             self._yaw = float(s.rpy[2])
-            self._path = gait.leg_to_wheel(model, clutch.angle("leg"), clutch.angle("wheel"))
+            self._path = gait.leg_to_wheel(model, mode_clutch(ctx, "leg").chosen, mode_clutch(ctx, "wheel").chosen)
             self._balance = ground.RollBalance()
             robot.set_flight(wheel_setpoint(ctx, self._hold, self._yaw, reset=True))
         elif key == (Mode.WHEEL, Mode.LEG):
             self._hold, self._yaw = current_reference(ctx)
-            self._path = gait.leg_to_wheel(model, clutch.angle("leg"), clutch.angle("wheel")).reversed()
+            self._path = gait.leg_to_wheel(model, mode_clutch(ctx, "leg").chosen,
+                                           mode_clutch(ctx, "wheel").chosen).reversed()
             self._balance = ground.RollBalance(float(robot.setpoint.rpy[0]))
             robot.set_flight(wheel_setpoint(ctx, self._hold, self._yaw, roll=self._balance.roll))
 
@@ -224,6 +254,8 @@ class Transform(Behavior):
         self._phase_t += ctx.dt
         if self._from == self._to:
             return Outcome.SUCCEEDED
+        if self._design_problem:
+            return self.fail(self._design_problem)
         key = (self._from, self._to)
         if key in ((Mode.LEG, Mode.AIR), (Mode.WHEEL, Mode.AIR)):
             return self._takeoff(ctx)
@@ -253,8 +285,9 @@ class Transform(Behavior):
         if (not self._air_posture and s.mode == Mode.AIR
                 and s.position[2] > self._hold[2] + POSTURE_CLEARANCE_HEIGHT):
             # clear of the floor: the wheel posture gives way to the air posture
-            robot.set_clutch(robot.params.clutch.angle("air"))
-            robot.set_joint_targets(_servo_targets(ctx, robot.model.postures["air"]), speed=POSTURE_SPEED)
+            air = mode_clutch(ctx, "air")
+            robot.set_clutch(air.chosen)
+            robot.set_joint_targets(_servo_targets(ctx, air.posture), speed=POSTURE_SPEED)
             self._air_posture = True
         if self.phase == "move" and self._phase_t >= self._line.profile.duration:
             self._next_phase(ctx, "settle")
@@ -263,7 +296,7 @@ class Transform(Behavior):
                 if self._phase_t > 3.0:
                     return self.fail("did not lift off: the heel sensors still read weight at the takeoff height")
                 return None
-            clutch_ok = abs(s.clutch_angle - robot.params.clutch.angle("air")) < CLUTCH_TOLERANCE
+            clutch_ok = abs(s.clutch_angle - clutch_angle(ctx, "air")) < CLUTCH_TOLERANCE
             if (self._air_posture and clutch_ok and abs(s.position[2] - self.args.height) < 0.03
                     and np.linalg.norm(s.velocity) < 0.1):
                 return Outcome.SUCCEEDED

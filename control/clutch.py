@@ -14,18 +14,33 @@ Posture families (``theta_clutch`` is the torso joint; positive tips the torso's
   forward lean), the hip pitch absorbs the torso's tilt and the ankle keeps the sole level. Turning
   the torso about the clutch pivot on its back swings the pelvis, and with it the feet, fore and aft
   under the flight unit. Air is the same as leg (paper II-E: the feet must be level for take-off
-  and landing); it is computed from the model's air posture.
-- **wheel**: as leg, but the feet are pitched toe-up by ``toe_up`` about the heel-wheel axles so only
-  the wheels touch the ground. In joint space that is the ankle ``toe_up`` further; the body above
-  follows. The sole's lowest point (its heel edge) then sits ``r (1 - cos toe_up)`` above the wheels'
-  contact line (r the wheel radius = heel height), which is checked.
+  and landing); it is computed from the model's air posture. Support: the convex hull of the 8 sole
+  corners; margin: the signed distance of the CoG's projection to its boundary (+ inside).
+- **wheel**: the posture the ``transform`` behaviour takes, by the ground-locomotion IK of
+  :mod:`aerohumanoid.control.gait` (:func:`~aerohumanoid.control.gait.wheel_posture`): toes up by
+  :data:`~aerohumanoid.control.gait.TOE_UP` about the heel-wheel axles, the axles at the leg stance's
+  height and moved fore-aft until they are under the whole robot's CoG. Valid when
 
-The whole robot's CoG counts the flight unit: it rides on the clutch. Support ``S``: leg/air, the
-convex hull of the 8 sole corners; wheel, the segment between the outermost wheel contacts, which has
-no area, so the CoG's projection must lie within ``tolerance`` of its line (a band, default
-:data:`WHEEL_TOLERANCE`) and between its ends. The margin is the signed distance of the CoG's
-projection to the boundary of that region (positive inside). A clutch angle is valid when the margin
-is >= 0, every posture joint is within its limits, and no other body part is below the ground.
+  1. that IK has a solution within the joint limits (the legs reach the CoG),
+  2. the soles, and every other body part but the wheels, are at least :data:`WHEEL_SOLE_CLEARANCE`
+     above the floor (what the behaviour requires of the soles),
+  3. the CoG projects onto the wheel-contact segment (the outermost wheel contacts) within
+     ``tolerance`` of its line (a band, default :data:`WHEEL_TOLERANCE`) and between its ends,
+  4. the behaviour's leg → wheel path (:func:`~aerohumanoid.control.gait.leg_to_wheel`, from the
+     leg mode's clutch angle) stays within the joint limits — ``path_from`` given, flight unit level.
+
+  The margin is the smallest of three distances (m): the CoG projection's distance to the nearer
+  end of the segment (``"segment"``); the clearance beyond its minimum (``"clearance"``); the legs'
+  joint-limit distance (``"joints"``), the smallest distance (rad) of a leg joint (hip roll, hip
+  pitch, knee, ankle; both legs) to its limits in the stance and at every sample of the path,
+  times the leg's length (thigh + shin): about how far the axle moves before a joint stops it. The
+  knee's limit at 0 (straight leg) is the legs' reach. A term that does not change with the angle
+  (the clearance: the toe-up pitch fixes it) can be the smallest everywhere; between angles of equal
+  margin the choice takes the larger next-smallest term (leximin), so the joint room decides.
+
+The whole robot's CoG counts the flight unit: it rides on the clutch. A clutch angle is valid when
+the CoG condition holds (margin >= 0 in leg/air; conditions 1-4 in wheel), every posture joint is
+within its limits and no other body part is below the ground (wheel: within the clearance).
 
 Not modelled: the support is static (no ZMP); in wheel mode the real robot's attitude is held by
 thrust, so the segment condition is where gravity alone exerts no pitch torque about the wheel line.
@@ -34,13 +49,13 @@ thrust, so the segment condition is where gravity alone exerts no pitch torque a
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
-from dataclasses import dataclass, replace
+from collections.abc import Callable, Hashable
+from dataclasses import dataclass, field, replace
 from typing import Any, Literal
 
 import numpy as np
-from scipy.optimize import minimize_scalar
 
+from aerohumanoid.control import gait
 from aerohumanoid.control.model import RobotModel, rot_y
 
 Mode = Literal["leg", "wheel", "air"]
@@ -48,8 +63,13 @@ MODES: tuple[Mode, ...] = ("leg", "wheel", "air")
 WHEEL_TOLERANCE = 0.005
 """m, half-width of the band around the wheel-contact segment that counts as 'on the segment'
 (the order of the robot's position accuracy, a few mm, paper IV-A)."""
-DEFAULT_TOE_UP = math.radians(20.0)
-"""rad, toe-up pitch of the feet in wheel mode."""
+DEFAULT_TOE_UP = gait.TOE_UP
+"""rad, toe-up pitch of the feet in wheel mode: the ``transform`` behaviour's (control/gait.py)."""
+WHEEL_SOLE_CLEARANCE = 0.001
+"""m, the soles at least this far above the wheels' contact: only the wheels touch (the
+``transform`` behaviour's wheel-mode check, and condition 2 of the wheel family here)."""
+LEG_JOINTS = ("hip", "thigh", "shin", "foot")
+"""The leg joints (each side) whose limit distance is the wheel margin's ``"joints"`` term."""
 DEFAULT_POINTS = 361
 """Clutch-angle grid points over the clutch joint's range (0.5 deg apart for ±90 deg)."""
 _BISECT_TOL = 1e-9
@@ -77,18 +97,17 @@ def _leg_shape(model: RobotModel, base_posture: str) -> tuple[dict[str, float], 
     return q, knee, thigh
 
 
-def flat_posture(model: RobotModel, theta_clutch: float, theta_fu: float = 0.0, base_posture: str = "leg",
-                 toe_up: float = 0.0) -> dict[str, float]:
+def flat_posture(model: RobotModel, theta_clutch: float, theta_fu: float = 0.0,
+                 base_posture: str = "leg") -> dict[str, float]:
     """rad, humanoid joint targets with the clutch at ``theta_clutch`` and the flight unit at ``theta_fu``.
 
     The legs keep the pitch they have in ``model.postures[base_posture]`` in the level frame; the feet
-    are level, or pitched toe-up by ``toe_up`` (wheel mode). Includes ``"torso"`` (= the clutch
-    angle) and ``"head"`` (kept level within its limits).
+    are level. Includes ``"torso"`` (= the clutch angle) and ``"head"`` (kept level within its limits).
     """
     q0, knee, thigh = _leg_shape(model, base_posture)
     torso = theta_fu + theta_clutch
     hip = thigh - torso
-    ankle = -(thigh + knee) - toe_up
+    ankle = -(thigh + knee)
     q = dict(q0)
     for side in ("l", "r"):
         q.update({f"{side}_thigh": hip, f"{side}_shin": knee, f"{side}_foot": ankle})
@@ -100,11 +119,13 @@ def flat_posture(model: RobotModel, theta_clutch: float, theta_fu: float = 0.0, 
 
 def mode_posture(model: RobotModel, mode: Mode, theta_clutch: float, theta_fu: float = 0.0,
                  toe_up: float = DEFAULT_TOE_UP) -> dict[str, float]:
-    """rad, the posture family of ``mode`` at ``theta_clutch`` (``toe_up`` is used in wheel mode only)."""
+    """rad, the posture family of ``mode`` at ``theta_clutch`` (``toe_up`` is used in wheel mode only).
+
+    Wheel: :func:`aerohumanoid.control.gait.wheel_posture`; raises ValueError where it has no
+    solution within the joint limits.
+    """
     if mode == "wheel":
-        if toe_up <= 0.0:
-            raise ValueError(f"wheel mode needs the toes up (toe_up > 0), got {toe_up}")
-        return flat_posture(model, theta_clutch, theta_fu, "leg", toe_up)
+        return gait.wheel_posture(model, theta_clutch, toe_up, theta_fu)
     if mode in ("leg", "air"):
         return flat_posture(model, theta_clutch, theta_fu, mode)
     raise ValueError(f"unknown mode {mode!r}; expected one of {', '.join(MODES)}")
@@ -236,6 +257,7 @@ class Stance:
     torso_pitch: float
     """rad, torso pitch in the level frame (by FK)."""
     posture: dict[str, float]
+    """rad, the joint targets ({} where the wheel IK has no solution)."""
     cog: np.ndarray
     """(3,) m, whole-robot CoG (flight unit included), level frame."""
     ground: float
@@ -245,7 +267,8 @@ class Stance:
     contacts: np.ndarray
     """(n, 3) m, the support points: 8 sole corners (leg, air) or the 2 ends of the wheel segment."""
     margin: float
-    """m, signed distance of the CoG's ground projection to the support region's boundary (+ inside)."""
+    """m, the choice margin: leg/air the CoG's signed distance to the support's boundary (+ inside);
+    wheel the smallest of :attr:`terms`."""
     clearance: float
     """m, how far the lowest non-support body part is above the ground (negative: it is below)."""
     out_of_limits: tuple[str, ...]
@@ -253,18 +276,50 @@ class Stance:
 
     lowest_other: str = ""
     """the non-support link whose lowest point sets ``clearance``."""
+    cog_margin: float | None = None
+    """m, the CoG projection's signed distance to the support region (the wheel band), + inside;
+    None: as ``margin``."""
+    min_clearance: float = 0.0
+    """m, the clearance required of the non-support parts (wheel: :data:`WHEEL_SOLE_CLEARANCE`)."""
+    terms: dict[str, float] = field(default_factory=dict)
+    """m, the margin's terms (wheel: ``segment``, ``clearance``, ``joints``; leg/air: ``cog``)."""
+    unreachable: str = ""
+    """why the wheel posture or the path to it does not exist ('' if it does): 'reach: …' (the IK
+    finds no axle position under the CoG within the legs' reach) or 'path joint NAME' / 'path reach'
+    (the leg → wheel path)."""
+
+    @property
+    def feasible(self) -> bool:
+        """The posture exists within the joint limits and clear of the ground (CoG aside)."""
+        return (not self.unreachable.startswith("reach") and not self.out_of_limits
+                and self.clearance >= self.min_clearance - _LIMIT_TOL)
 
     @property
     def valid(self) -> bool:
-        return self.margin >= 0.0 and self.clearance >= -_LIMIT_TOL and not self.out_of_limits
+        return self.stance_valid and not self.unreachable and self.margin >= 0.0
+
+    @property
+    def stance_valid(self) -> bool:
+        """Valid but for the leg → wheel path (wheel conditions 1-3; leg/air: as :attr:`valid`)."""
+        cog = self.margin if self.cog_margin is None else self.cog_margin
+        return self.feasible and cog >= 0.0 and self.terms.get("segment", 0.0) >= 0.0
 
     def failure(self) -> str:
-        """Why the stance is not valid ('' if it is): 'cog', 'joint NAME' or 'ground NAME'."""
+        """Why the stance is not valid ('' if it is): 'reach', 'joint NAME', 'ground NAME', 'path …' or 'cog'."""
+        if self.unreachable.startswith("reach"):
+            return "reach"
         if self.out_of_limits:
             return "joint " + ", ".join(self.out_of_limits)
-        if self.clearance < -_LIMIT_TOL:
+        if self.clearance < self.min_clearance - _LIMIT_TOL:
             return f"ground {self.lowest_other}"
-        return "cog" if self.margin < 0.0 else ""
+        if self.unreachable:
+            return self.unreachable
+        return "" if self.valid else "cog"
+
+    def key(self) -> tuple[float, ...]:
+        """The choice's ranking: the margin's terms from the smallest up (leximin), to 1 nm."""
+        values = sorted(self.terms.values()) if self.terms else [self.margin]
+        return tuple(round(v, 9) if math.isfinite(v) else v for v in values)
 
 
 def _cog(model: RobotModel, Ts: list[np.ndarray]) -> np.ndarray:
@@ -274,35 +329,131 @@ def _cog(model: RobotModel, Ts: list[np.ndarray]) -> np.ndarray:
     return m @ p / m.sum()
 
 
+def leg_length(model: RobotModel) -> float:
+    """m, thigh + shin: the lever that turns the legs' joint-limit distance (rad) into metres."""
+    return float(-model.links[model.index["l_shin"]].origin[2] - model.links[model.index["l_foot"]].origin[2])
+
+
+def joint_room(model: RobotModel, q: dict[str, float]) -> float:
+    """rad, the smallest distance of a leg joint (:data:`LEG_JOINTS`, both legs) to its limits in ``q``
+    (negative: beyond)."""
+    room = math.inf
+    for side in gait.SIDES:
+        for j in LEG_JOINTS:
+            name = f"{side}_{j}"
+            lo, hi = model.links[model.index[name]].limits
+            v = q.get(name, 0.0)
+            room = min(room, v - lo, hi - v)
+    return room
+
+
+def path_room(model: RobotModel, theta_leg: float, theta_wheel: float, toe_up: float = DEFAULT_TOE_UP,
+              start: dict[str, gait.FootPose] | None = None,
+              end: dict[str, gait.FootPose] | None = None) -> tuple[float, str]:
+    """(rad, joint) the smallest leg-joint limit distance along the ``transform`` behaviour's leg → wheel
+    path (:func:`~aerohumanoid.control.gait.leg_to_wheel`, its samples) and the joint that sets it;
+    (-inf, 'reach') where a sample is out of the legs' reach. ``start``, ``end``: ``gait.leg_feet``
+    and ``gait.wheel_feet`` if already known."""
+    try:
+        path = gait.leg_to_wheel(model, theta_leg, theta_wheel, toe_up, check_limits=False, start=start, end=end)
+    except ValueError:
+        return -math.inf, "reach"
+    idx = {n: i for i, n in enumerate(path.names)}
+    room, worst = math.inf, ""
+    for side in gait.SIDES:
+        for j in LEG_JOINTS:
+            name = f"{side}_{j}"
+            lo, hi = model.links[model.index[name]].limits
+            v = path.values[:, idx[name]]
+            r = float(min((v - lo).min(), (hi - v).min()))
+            if r < room:
+                room, worst = r, name
+    return room, worst
+
+
+def _unreachable_wheel(model: RobotModel, theta_clutch: float, theta_fu: float, why: str) -> Stance:
+    nan3 = np.full(3, math.nan)
+    return Stance("wheel", float(theta_clutch), float(theta_fu), float(theta_fu + theta_clutch), {}, nan3,
+                  math.nan, np.zeros((0, 2)), np.zeros((0, 3)), -math.inf, -math.inf, (), "",
+                  -math.inf, WHEEL_SOLE_CLEARANCE, {}, why)
+
+
+def _evaluate_wheel(model: RobotModel, theta_clutch: float, theta_fu: float, toe_up: float, tolerance: float,
+                    path_from: float | None, start: dict[str, gait.FootPose] | None = None) -> Stance:
+    """The wheel family (see the module's docstring) at ``theta_clutch``; ``start``: ``gait.leg_feet(model)``."""
+    try:
+        feet = gait.wheel_feet(model, theta_clutch, toe_up, theta_fu, start)
+    except ValueError as e:
+        return _unreachable_wheel(model, theta_clutch, theta_fu, f"reach: {e}")
+    q = gait.posture(model, theta_clutch, feet, check_limits=False)
+    base = level_base(theta_fu)
+    Ts = model.link_transforms(q, base)
+    cog = _cog(model, Ts)
+    ends = contact_segment(model, q, base)
+    ground = float(model.wheel_contacts(q, base)[:, 2].min())
+    band = segment_band(ends, tolerance)
+    lows = lowest_points(model, q, base, Ts)
+    wheels = _support_links(model, "wheel")
+    others = {name: z for name, z in lows.items() if name not in wheels}
+    lowest = min(others, key=others.__getitem__) if others else ""
+    clearance = others[lowest] - ground if others else math.inf
+    u = (ends[1] - ends[0])[:2]
+    along = float((cog[:2] - ends[0, :2]) @ u / (u @ u))
+    joints = joint_room(model, q)
+    why = ""
+    stance_ok = joints >= 0.0 and clearance >= WHEEL_SOLE_CLEARANCE - _LIMIT_TOL and 0.0 <= along <= 1.0
+    if path_from is not None and theta_fu == 0.0 and stance_ok:
+        room, name = path_room(model, path_from, theta_clutch, toe_up, start, feet)
+        if room < -_LIMIT_TOL:
+            why = "path reach" if name == "reach" else f"path joint {name}"
+        joints = min(joints, room)
+    terms = {
+        "segment": min(along, 1.0 - along) * float(np.linalg.norm(u)),
+        "clearance": float(clearance) - WHEEL_SOLE_CLEARANCE,
+        "joints": leg_length(model) * joints,
+    }
+    R = Ts[model.index["torso"]][:3, :3]
+    return Stance("wheel", float(theta_clutch), float(theta_fu), float(math.atan2(R[0, 2], R[2, 2])), q, cog, ground,
+                  band, ends, min(terms.values()), float(clearance), tuple(_out_of_limits(model, q)), lowest,
+                  signed_distance(cog[:2], band), WHEEL_SOLE_CLEARANCE, terms, why)
+
+
 def evaluate(model: RobotModel, mode: Mode, theta_clutch: float, theta_fu: float = 0.0,
-             toe_up: float = DEFAULT_TOE_UP, tolerance: float = WHEEL_TOLERANCE) -> Stance:
-    """The ``mode`` posture at ``theta_clutch`` (rad) with the flight unit at ``theta_fu`` (rad), on the ground."""
+             toe_up: float = DEFAULT_TOE_UP, tolerance: float = WHEEL_TOLERANCE,
+             path_from: float | None = None, start: dict[str, gait.FootPose] | None = None) -> Stance:
+    """The ``mode`` posture at ``theta_clutch`` (rad) with the flight unit at ``theta_fu`` (rad), on the ground.
+
+    Wheel mode: ``path_from`` rad, the leg mode's clutch angle from which the behaviour's leg → wheel
+    path must exist (condition 4, checked where the stance itself is valid; None: the stance alone);
+    ``toe_up`` rad, the feet's toe-up pitch; ``start``, ``gait.leg_feet(model)`` if already known.
+    """
+    if mode == "wheel":
+        return _evaluate_wheel(model, theta_clutch, theta_fu, toe_up, tolerance, path_from, start)
     q = mode_posture(model, mode, theta_clutch, theta_fu, toe_up)
     base = level_base(theta_fu)
     Ts = model.link_transforms(q, base)
     cog = _cog(model, Ts)
-    if mode == "wheel":
-        contacts = contact_segment(model, q, base)
-        ground = float(model.wheel_contacts(q, base)[:, 2].min())
-        support = segment_band(contacts, tolerance)
-    else:
-        contacts = model.sole_corners(q, base)
-        ground = float(contacts[:, 2].min())
-        support = convex_hull(contacts[:, :2])
+    contacts = model.sole_corners(q, base)
+    ground = float(contacts[:, 2].min())
+    support = convex_hull(contacts[:, :2])
     lows = lowest_points(model, q, base, Ts)
     support_links = _support_links(model, mode)
     others = {name: z for name, z in lows.items() if name not in support_links}
     lowest = min(others, key=others.__getitem__) if others else ""
     clearance = others[lowest] - ground if others else math.inf
     R = Ts[model.index["torso"]][:3, :3]
+    margin = signed_distance(cog[:2], support)
     return Stance(mode, float(theta_clutch), float(theta_fu), float(math.atan2(R[0, 2], R[2, 2])), q, cog, ground,
-                  support, contacts, signed_distance(cog[:2], support), float(clearance),
-                  tuple(_out_of_limits(model, q)), lowest)
+                  support, contacts, margin, float(clearance), tuple(_out_of_limits(model, q)), lowest,
+                  terms={"cog": margin})
 
 
 def sole_clearance(model: RobotModel, toe_up: float = DEFAULT_TOE_UP, theta_fu: float = 0.0) -> float:
-    """m, height of the soles' lowest point above the wheels' contact line in wheel mode."""
-    q = mode_posture(model, "wheel", 0.0, theta_fu, toe_up)
+    """m, height of the soles' lowest point above the wheels' contact line with the feet toe-up by
+    ``toe_up`` rad in the level frame (as in every wheel posture; it depends on nothing else)."""
+    q = flat_posture(model, 0.0, theta_fu, "leg")
+    for side in gait.SIDES:
+        q[f"{side}_foot"] -= toe_up
     base = level_base(theta_fu)
     return float(model.sole_corners(q, base)[:, 2].min() - model.wheel_contacts(q, base)[:, 2].min())
 
@@ -323,7 +474,8 @@ class ClutchChoice:
     max: float | None
     chosen: float
     margin: float
-    """m, CoG margin at ``chosen``."""
+    """m, the margin at ``chosen`` (leg/air: the CoG's distance into the soles' hull; wheel: the
+    smallest of ``terms``)."""
     intervals: tuple[tuple[float, float], ...]
     """rad, every valid interval over the clutch joint's range."""
     torso_pitch: float
@@ -339,11 +491,18 @@ class ClutchChoice:
     """m, half-width of the wheel segment's band (wheel mode), else None."""
     sweep: tuple[tuple[float, float], ...]
     """(theta_clutch rad, margin m) on the grid; margin NaN where the posture is infeasible (joint
-    limits, a body part below the ground)."""
+    limits, reach, a body part below the ground)."""
     bounds: tuple[str, str] = ("", "")
     """what ends the valid interval just below ``min`` and above ``max``: 'cog' (the CoG leaves the
-    support), 'joint NAME' (a joint limit), 'ground NAME' (that link would go below the ground) or
-    'range' (the clutch joint's own limit)."""
+    support), 'joint NAME' (a joint limit), 'ground NAME' (that link would go below the ground, or
+    within the wheel clearance), 'reach' (the legs do not reach the CoG), 'path joint NAME' (the
+    leg → wheel path) or 'range' (the clutch joint's own limit)."""
+    terms: dict[str, float] = field(default_factory=dict)
+    """m, the margin's terms at ``chosen`` (see the module docstring)."""
+    path_from: float | None = None
+    """rad, wheel mode: the leg clutch angle the leg → wheel path starts from (None: not checked)."""
+    stance_intervals: tuple[tuple[float, float], ...] = ()
+    """rad, wheel mode with ``path_from``: the valid intervals of the stance alone (conditions 1-3)."""
 
     @property
     def feasible(self) -> bool:
@@ -356,7 +515,8 @@ class ClutchChoice:
             "feasible": self.feasible, "intervals": [list(iv) for iv in self.intervals],
             "torso_pitch": self.torso_pitch, "theta_fu": self.theta_fu, "toe_up": self.toe_up,
             "tolerance": self.tolerance, "cog": list(self.cog), "posture": dict(self.posture),
-            "bounds": list(self.bounds),
+            "bounds": list(self.bounds), "terms": dict(self.terms), "path_from": self.path_from,
+            "stance_intervals": [list(iv) for iv in self.stance_intervals],
         }
 
 
@@ -371,31 +531,10 @@ def _bisect(valid: Callable[[float], bool], good: float, bad: float) -> float:
     return good
 
 
-def choose_clutch(model: RobotModel, mode: Mode, theta_fu: float = 0.0, toe_up: float = DEFAULT_TOE_UP,
-                  tolerance: float = WHEEL_TOLERANCE, points: int = DEFAULT_POINTS) -> ClutchChoice:
-    """Sweep the clutch over its joint range on ``points`` grid points, bisect the valid set's ends and
-    pick the angle of largest margin (grid maximum refined by Brent's method within its interval).
-
-    A valid interval narrower than the grid step is found only if it holds the largest margin (the
-    refinement lands in it); raise ``points`` for more.
-    """
-    if points < 3:
-        raise ValueError("points must be at least 3")
-    lo, hi = model.links[model.index["torso"]].limits
-    grid = np.linspace(lo, hi, points)
-
-    def ev(t: float) -> Stance:
-        return evaluate(model, mode, t, theta_fu, toe_up, tolerance)
-
-    stances = [ev(float(t)) for t in grid]
-    ok = np.array([s.valid for s in stances])
-    feasible = np.array([s.clearance >= -_LIMIT_TOL and not s.out_of_limits for s in stances])
-    margins = np.array([s.margin for s in stances])
-
-    def is_valid(t: float) -> bool:
-        return ev(t).valid
-
-    intervals: list[tuple[float, float]] = []
+def _intervals(grid: np.ndarray, ok: np.ndarray, is_valid: Callable[[float], bool]) -> list[tuple[float, float]]:
+    """rad, the runs of ``ok`` on ``grid``, their ends bisected with ``is_valid``."""
+    out: list[tuple[float, float]] = []
+    points = len(grid)
     i = 0
     while i < points:
         if not ok[i]:
@@ -406,14 +545,57 @@ def choose_clutch(model: RobotModel, mode: Mode, theta_fu: float = 0.0, toe_up: 
             j += 1
         a = float(grid[i]) if i == 0 else _bisect(is_valid, float(grid[i]), float(grid[i - 1]))
         b = float(grid[j]) if j == points - 1 else _bisect(is_valid, float(grid[j]), float(grid[j + 1]))
-        intervals.append((a, b))
+        out.append((a, b))
         i = j + 1
+    return out
+
+
+def choose_clutch(model: RobotModel, mode: Mode, theta_fu: float = 0.0, toe_up: float = DEFAULT_TOE_UP,
+                  tolerance: float = WHEEL_TOLERANCE, points: int = DEFAULT_POINTS,
+                  path_from: float | None = None) -> ClutchChoice:
+    """Sweep the clutch over its joint range on ``points`` grid points, bisect the valid set's ends and
+    pick the angle of largest margin (grid maximum refined by Brent's method within its interval;
+    equal margins are told apart by the next-smallest term, see :meth:`Stance.key`).
+
+    Wheel mode: ``path_from`` rad, the leg clutch angle the behaviour's leg → wheel path starts from
+    (condition 4); None takes the leg mode's choice. The path is checked with a level flight unit only.
+    A valid interval narrower than the grid step is found only if it holds the largest margin (the
+    refinement lands in it); raise ``points`` for more.
+    """
+    if points < 3:
+        raise ValueError("points must be at least 3")
+    if mode == "wheel" and path_from is None and theta_fu == 0.0:
+        path_from = choose_clutch(model, "leg", theta_fu, toe_up, tolerance, points).chosen
+    if mode != "wheel" or theta_fu != 0.0:
+        path_from = None
+    lo, hi = model.links[model.index["torso"]].limits
+    grid = np.linspace(lo, hi, points)
+    start = gait.leg_feet(model) if mode == "wheel" else None
+
+    def ev(t: float, path: float | None = path_from) -> Stance:
+        return evaluate(model, mode, t, theta_fu, toe_up, tolerance, path, start)
+
+    stances = [ev(float(t)) for t in grid]
+    ok = np.array([s.valid for s in stances])
+    feasible = np.array([s.feasible for s in stances])
+
+    def is_valid(t: float) -> bool:
+        return ev(t).valid
+
+    intervals = _intervals(grid, ok, is_valid)
+    stance_intervals: list[tuple[float, float]] = []
+    if path_from is not None:
+        def stance_valid(t: float) -> bool:
+            return ev(t, None).valid
+
+        stance_intervals = _intervals(grid, np.array([s.stance_valid for s in stances]), stance_valid)
 
     pool = ok if ok.any() else feasible if feasible.any() else np.ones(points, bool)
-    scored = np.where(pool, margins, -np.inf)
-    k = int(np.argmax(scored))
-    end = k  # on a plateau of equal margins take its middle
-    while end + 1 < points and abs(scored[end + 1] - scored[k]) <= 1e-12:
+    worst = (-math.inf,)
+    keys = [s.key() if p else worst for s, p in zip(stances, pool, strict=True)]
+    k = max(range(points), key=lambda i: keys[i])
+    end = k  # on a plateau of equal keys take its middle
+    while end + 1 < points and keys[end + 1] == keys[k]:
         end += 1
     plateau = end > k
     k = (k + end) // 2
@@ -424,13 +606,23 @@ def choose_clutch(model: RobotModel, mode: Mode, theta_fu: float = 0.0, toe_up: 
     if span is not None:
         a, b = max(a, span[0]), min(b, span[1])
     if b > a and not plateau:
+        # the term that decides: the first in which the neighbours differ from the best
+        ref = keys[k]
+        near = [keys[i] for i in (k - 1, k + 1) if 0 <= i < points and keys[i] != worst]
+        d = next((i for i in range(len(ref)) if any(len(n) > i and n[i] != ref[i] for n in near)), 0)
+
         def neg(t: float) -> float:
             s = ev(t)
-            return -s.margin if (s.valid or span is None) else math.inf
+            if not (s.valid or span is None):
+                return math.inf
+            kt = s.key()
+            return -kt[d] if kt[:d] == ref[:d] else math.inf
+
+        from scipy.optimize import minimize_scalar  # imported here: scipy.optimize costs 0.5 s to import
 
         res = minimize_scalar(neg, bounds=(a, b), method="bounded", options={"xatol": 1e-9})
         cand = ev(float(res.x))
-        if cand.margin > best.margin and (cand.valid or span is None):
+        if cand.key() > best.key() and (cand.valid or span is None):
             best = cand
     if span is None and best.valid:
         # a valid interval narrower than the grid step, found by the refinement
@@ -443,13 +635,15 @@ def choose_clutch(model: RobotModel, mode: Mode, theta_fu: float = 0.0, toe_up: 
             "range" if span[0] <= lo + step else ev(span[0] - step).failure() or "cog",
             "range" if span[1] >= hi - step else ev(span[1] + step).failure() or "cog",
         )
-    sweep = tuple((float(t), float(m) if f else math.nan) for t, m, f in zip(grid, margins, feasible, strict=True))
+    sweep = tuple((float(s.theta_clutch), float(s.margin) if s.feasible and math.isfinite(s.margin) else math.nan)
+                  for s in stances)
     return ClutchChoice(
         mode=mode, min=span[0] if span else None, max=span[1] if span else None, chosen=best.theta_clutch,
         margin=best.margin, intervals=tuple(intervals), torso_pitch=best.torso_pitch,
         posture=dict(best.posture), cog=(float(best.cog[0]), float(best.cog[1]), float(best.cog[2])),
         theta_fu=float(theta_fu), toe_up=float(toe_up) if mode == "wheel" else None,
         tolerance=float(tolerance) if mode == "wheel" else None, sweep=sweep, bounds=bounds,
+        terms=dict(best.terms), path_from=path_from, stance_intervals=tuple(stance_intervals),
     )
 
 
@@ -459,24 +653,75 @@ def clutch_design(model: RobotModel, theta_fu: float = 0.0, wheel_toe_up: float 
 
     ``theta_fu`` rad, the flight unit's pitch (the orientation design's optimum; 0 = level, the
     paper's); ``wheel_toe_up`` rad, the feet's toe-up pitch in wheel mode; ``tolerance`` m, the wheel
-    segment's band. Raises ValueError when the toe-up pitch does not lift the soles off the ground.
+    segment's band. The wheel posture must be reachable from the leg choice by the behaviour's path.
+    Raises ValueError when the toe-up pitch does not lift the soles :data:`WHEEL_SOLE_CLEARANCE` above
+    the wheels' contact line.
     """
-    if wheel_toe_up <= 0.0 or sole_clearance(model, wheel_toe_up, theta_fu) <= 0.0:
-        raise ValueError(f"a toe-up pitch of {wheel_toe_up} rad does not lift the soles above the wheels' "
-                         "contact line")
+    if wheel_toe_up <= 0.0 or sole_clearance(model, wheel_toe_up, theta_fu) < WHEEL_SOLE_CLEARANCE:
+        raise ValueError(f"a toe-up pitch of {wheel_toe_up} rad does not lift the soles the required "
+                         f"{1e3 * WHEEL_SOLE_CLEARANCE:.1f} mm above the wheels' contact line")
     if tolerance <= 0.0:
         raise ValueError(f"tolerance must be positive, got {tolerance}")
     out: dict[Mode, ClutchChoice] = {}
-    for mode in MODES:
-        if mode == "air" and model.postures["air"] == model.postures["leg"]:
-            out[mode] = replace(out["leg"], mode="air")  # the same family: no need to sweep it again
+    out["leg"] = choose_clutch(model, "leg", theta_fu, wheel_toe_up, tolerance, points)
+    out["wheel"] = choose_clutch(model, "wheel", theta_fu, wheel_toe_up, tolerance, points,
+                                 path_from=out["leg"].chosen)
+    if model.postures["air"] == model.postures["leg"]:
+        out["air"] = replace(out["leg"], mode="air")  # the same family: no need to sweep it again
+    else:
+        out["air"] = choose_clutch(model, "air", theta_fu, wheel_toe_up, tolerance, points)
+    return {mode: out[mode] for mode in MODES}
+
+
+_CHOICES: dict[Hashable, dict[Mode, ClutchChoice]] = {}
+_CHOICES_MAX = 8
+
+
+def _model_key(model: RobotModel) -> Hashable:
+    """What :func:`clutch_design` depends on: parameters, geometry, links and named postures."""
+    postures = tuple((name, tuple(sorted(q.items()))) for name, q in sorted(model.postures.items()))
+    return model.params, model.geometry, tuple(model.links), postures
+
+
+_LAST: list[Any] = [None, None]
+"""[model, its choices] of the last call: the fast path for the same model object (a model is not
+changed after it is built)."""
+
+
+def cached_clutch_choice(model: RobotModel, mode: Mode) -> ClutchChoice:
+    """:func:`clutch_design`'s choice for ``mode`` with its defaults, computed when first asked for and
+    kept for the process (per model content): what the ``transform`` behaviour uses. Leg and air share
+    one sweep (~0.3 s the first time); wheel adds its own (~1 s) only for a mission that goes on wheels."""
+    if _LAST[0] is model:
+        choices = _LAST[1]
+    else:
+        key = _model_key(model)
+        choices = _CHOICES.get(key)
+        if choices is None:
+            if len(_CHOICES) >= _CHOICES_MAX:
+                _CHOICES.pop(next(iter(_CHOICES)))
+            choices = _CHOICES[key] = {}
+        _LAST[:] = [model, choices]
+    if mode not in choices:
+        if mode == "wheel":
+            leg = cached_clutch_choice(model, "leg")
+            choices["wheel"] = choose_clutch(model, "wheel", path_from=leg.chosen)
+        elif mode == "air" and model.postures["air"] == model.postures["leg"]:
+            choices["air"] = replace(cached_clutch_choice(model, "leg"), mode="air")
         else:
-            out[mode] = choose_clutch(model, mode, theta_fu, wheel_toe_up, tolerance, points)
-    return out
+            choices[mode] = choose_clutch(model, mode)
+    return choices[mode]
+
+
+def cached_clutch_design(model: RobotModel) -> dict[Mode, ClutchChoice]:
+    """Every mode's :func:`cached_clutch_choice`."""
+    return {mode: cached_clutch_choice(model, mode) for mode in MODES}
 
 
 __all__ = [
-    "DEFAULT_POINTS", "DEFAULT_TOE_UP", "MODES", "WHEEL_TOLERANCE", "ClutchChoice", "Mode", "Stance",
-    "choose_clutch", "clutch_design", "contact_segment", "convex_hull", "evaluate", "flat_posture", "level_base",
-    "lowest_points", "mode_posture", "segment_band", "signed_distance", "sole_clearance", "torso_pitch",
+    "DEFAULT_POINTS", "DEFAULT_TOE_UP", "LEG_JOINTS", "MODES", "WHEEL_SOLE_CLEARANCE", "WHEEL_TOLERANCE",
+    "ClutchChoice", "Mode", "Stance", "cached_clutch_choice", "cached_clutch_design", "choose_clutch",
+    "clutch_design", "contact_segment",
+    "convex_hull", "evaluate", "flat_posture", "joint_room", "leg_length", "level_base", "lowest_points",
+    "mode_posture", "path_room", "segment_band", "signed_distance", "sole_clearance", "torso_pitch",
 ]

@@ -29,7 +29,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from aerohumanoid.control.model import RobotModel
+from aerohumanoid.control.model import RobotModel, rotation
 
 SIDES = ("l", "r")
 TOE_UP = 0.7
@@ -64,8 +64,22 @@ def _link_origin(model: RobotModel, name: str) -> np.ndarray:
 
 
 def hip_pitch_joint(model: RobotModel, side: str, clutch: float) -> np.ndarray:
-    """(3,) m, the hip pitch (thigh) joint of leg ``side`` in the base frame with the clutch at ``clutch``."""
-    return model.link_transforms({"torso": clutch})[model.index[f"{side}_thigh"]][:3, 3]
+    """(3,) m, the hip pitch (thigh) joint of leg ``side`` in the base frame with the clutch at ``clutch``
+    (the hip roll at 0). Only the chain base → torso → hip → thigh is computed, in the order of
+    :meth:`RobotModel.link_transforms`, so the result is the same to the bit."""
+    chain = []
+    name: str | None = f"{side}_thigh"
+    while name is not None and model.index[name] != 0:
+        chain.append(model.links[model.index[name]])
+        name = chain[-1].parent
+    T = np.eye(4)
+    for lk in reversed(chain):
+        local = np.eye(4)
+        local[:3, 3] = lk.origin
+        if lk.name == "torso" and clutch:
+            local[:3, :3] = rotation(lk.axis, clutch)
+        T = T @ local
+    return T[:3, 3]
 
 
 def _axle_in_foot(model: RobotModel, side: str) -> np.ndarray:
@@ -81,11 +95,11 @@ def _rot(a: float, v: np.ndarray) -> np.ndarray:
 
 
 def leg_ik(model: RobotModel, side: str, clutch: float, foot: FootPose,
-           hip: np.ndarray | None = None) -> dict[str, float]:
+           hip: np.ndarray | None = None, check_limits: bool = True) -> dict[str, float]:
     """rad, (thigh, shin, foot) joint angles that put leg ``side``'s foot at ``foot`` (base frame).
 
-    ``hip`` (3,) m: the hip pitch joint if already known. Raises ValueError if out of reach or beyond
-    the joints' limits.
+    ``hip`` (3,) m: the hip pitch joint if already known. Raises ValueError if out of reach or (with
+    ``check_limits``) beyond the joints' limits.
     """
     h = hip_pitch_joint(model, side, clutch) if hip is None else hip
     l1 = -_link_origin(model, f"{side}_shin")[2]
@@ -101,6 +115,8 @@ def leg_ik(model: RobotModel, side: str, clutch: float, foot: FootPose,
     line = math.atan2(-dx, -dz)
     a1 = line - math.atan2(l2 * math.sin(knee), l1 + l2 * math.cos(knee))
     q = {f"{side}_thigh": a1 - clutch, f"{side}_shin": knee, f"{side}_foot": foot.pitch - (a1 + knee)}
+    if not check_limits:
+        return q
     for name, v in q.items():
         lo, hi = model.links[model.index[name]].limits
         if not lo - 1e-9 <= v <= hi + 1e-9:
@@ -109,14 +125,17 @@ def leg_ik(model: RobotModel, side: str, clutch: float, foot: FootPose,
 
 
 def posture(model: RobotModel, clutch: float, feet: dict[str, FootPose],
-            base: dict[str, float] | None = None) -> dict[str, float]:
+            base: dict[str, float] | None = None, check_limits: bool = True,
+            hips: dict[str, np.ndarray] | None = None) -> dict[str, float]:
     """rad, a whole posture: ``base`` (default the model's leg posture) with the clutch at ``clutch``,
-    the legs solved for ``feet`` and the head kept level."""
+    the legs solved for ``feet`` (see :func:`leg_ik`) and the head kept level. ``hips``: side →
+    :func:`hip_pitch_joint` at ``clutch``, if already known."""
     q = dict(model.postures["leg"] if base is None else base)
     q["torso"] = clutch
     for side in SIDES:
         q[f"{side}_hip"] = 0.0
-        q.update(leg_ik(model, side, clutch, feet[side]))
+        hip = None if hips is None else hips[side]
+        q.update(leg_ik(model, side, clutch, feet[side], hip, check_limits=check_limits))
     lo, hi = model.links[model.index["head"]].limits
     q["head"] = min(max(-clutch, lo), hi)
     return q
@@ -135,22 +154,76 @@ def leg_feet(model: RobotModel) -> dict[str, FootPose]:
     return {s: axle_of(model, q, s) for s in SIDES}
 
 
-def wheel_feet(model: RobotModel, clutch: float, toe_up: float = TOE_UP) -> dict[str, FootPose]:
-    """Foot poses of the wheel stance: toes up by ``toe_up`` rad about axles at the leg stance's
-    height, moved fore-aft until they are under the whole robot's CoG (x, base frame)."""
-    feet = {s: FootPose(f.x, f.z, -toe_up) for s, f in leg_feet(model).items()}
+def _axle_reach(model: RobotModel, side: str, clutch: float, z: float, pitch: float,
+                fu_pitch: float) -> tuple[float, float]:
+    """(lo, hi) m, the level-frame x range in which leg ``side`` reaches an axle at level-frame height
+    ``z`` with the foot at level-frame pitch ``pitch`` (the flight unit pitched ``fu_pitch`` rad)."""
+    hb = hip_pitch_joint(model, side, clutch)
+    h = _rot(fu_pitch, np.array([hb[0], hb[2]]))
+    c = _rot(pitch, _axle_in_foot(model, side))  # axle − ankle, level frame
+    reach = (-_link_origin(model, f"{side}_shin")[2] - _link_origin(model, f"{side}_foot")[2]) * (1.0 - 1e-9)
+    dz = z - c[1] - h[1]
+    if abs(dz) >= reach:
+        raise ValueError(f"{side} axle height {z:.3f} m is out of the leg's reach")
+    half = math.sqrt(reach * reach - dz * dz)
+    return h[0] + c[0] - half, h[0] + c[0] + half
+
+
+def wheel_feet(model: RobotModel, clutch: float, toe_up: float = TOE_UP, fu_pitch: float = 0.0,
+               start: dict[str, FootPose] | None = None) -> dict[str, FootPose]:
+    """Foot poses (base frame) of the wheel stance: toes up by ``toe_up`` rad about axles at the leg
+    stance's height, moved fore-aft until they are under the whole robot's CoG.
+
+    ``fu_pitch`` rad: the flight unit's pitch (positive nose down; 0 = level, as flight control holds
+    it on the wheels); toe-up, axle height and 'under the CoG' are then meant in the level frame. The
+    axles' shift is found by fixed-point iteration (the CoG moves little with the feet), kept within
+    the legs' reach on the way. Raises ValueError if the CoG is beyond the legs' reach (or, with
+    the legs nearly straight, runs ahead of the axles faster than they move, so no axle position is
+    under it); the joint limits are checked by :func:`posture` (as in :func:`wheel_posture`).
+    ``start``: :func:`leg_feet` if already known.
+    """
+    level = {s: FootPose(*(float(v) for v in _rot(fu_pitch, np.array([f.x, f.z]))), -toe_up)
+             for s, f in (leg_feet(model) if start is None else start).items()}
+    lo, hi = -math.inf, math.inf  # bounds on the common shift
+    for s, f in level.items():
+        a, b = _axle_reach(model, s, clutch, f.z, f.pitch, fu_pitch)
+        lo, hi = max(lo, a - f.x), min(hi, b - f.x)
+    if lo > hi:
+        raise ValueError(f"no axle position is in both legs' reach at clutch {clutch:.3f} rad")
+
+    def at(shift: float) -> dict[str, FootPose]:
+        """The feet shifted by ``shift`` m (level frame), in the base frame."""
+        out = {}
+        for s, f in level.items():
+            x, z = _rot(-fu_pitch, np.array([f.x + shift, f.z]))
+            out[s] = FootPose(float(x), float(z), f.pitch - fu_pitch)
+        return out
+
+    hips = {s: hip_pitch_joint(model, s, clutch) for s in SIDES}
+
+    def error(shift: float) -> float:
+        """m, the CoG's x ahead of the axles with the feet shifted by ``shift`` (level frame)."""
+        cog = model.cog(posture(model, clutch, at(shift), check_limits=False, hips=hips))
+        return float(_rot(fu_pitch, np.array([cog[0], cog[2]]))[0]) - (level["l"].x + shift)
+
+    shift = min(max(0.0, lo), hi)
+    err = math.inf
     for _ in range(20):
-        cog = model.cog(posture(model, clutch, feet))
-        err = cog[0] - feet["l"].x
-        feet = {s: FootPose(f.x + err, f.z, f.pitch) for s, f in feet.items()}
+        err = error(shift)
+        if (shift >= hi and err > 0.0) or (shift <= lo and err < 0.0):
+            break  # at the edge of the reach and the CoG still beyond it
+        shift = min(max(shift + err, lo), hi)
         if abs(err) < 1e-6:
             break
-    return feet
+    if abs(err) >= 1e-6:
+        raise ValueError(f"the CoG is beyond the legs' reach at clutch {clutch:.3f} rad (axles {err:+.4f} m short)")
+    return at(shift)
 
 
-def wheel_posture(model: RobotModel, clutch: float, toe_up: float = TOE_UP) -> dict[str, float]:
-    """rad, the wheel-mode posture (see :func:`wheel_feet`) with the clutch at ``clutch``."""
-    return posture(model, clutch, wheel_feet(model, clutch, toe_up))
+def wheel_posture(model: RobotModel, clutch: float, toe_up: float = TOE_UP, fu_pitch: float = 0.0) -> dict[str, float]:
+    """rad, the wheel-mode posture (see :func:`wheel_feet`) with the clutch at ``clutch``; raises
+    ValueError if it does not exist within the joints' limits."""
+    return posture(model, clutch, wheel_feet(model, clutch, toe_up, fu_pitch))
 
 
 @dataclass(frozen=True)
@@ -187,27 +260,32 @@ def _trajectory(qs: Sequence[dict[str, float]], times: Sequence[float]) -> Joint
 
 
 def leg_to_wheel(model: RobotModel, clutch_leg: float, clutch_wheel: float, toe_up: float = TOE_UP,
-                 tilt_time: float = 1.5, roll_time: float = 1.5, dt: float = 0.05) -> JointTrajectory:
+                 tilt_time: float = 1.5, roll_time: float = 1.5, dt: float = 0.05,
+                 check_limits: bool = True, start: dict[str, FootPose] | None = None,
+                 end: dict[str, FootPose] | None = None) -> JointTrajectory:
     """Leg stance → wheel stance by IK at every sample (``dt`` s), clutch included as ``"torso"``.
 
     0 … ``tilt_time``: toes up about the axles (which stay put) while the clutch turns from
     ``clutch_leg`` to ``clutch_wheel``; then over ``roll_time`` the axles roll forward (at constant
-    height) under the CoG. Reverse it for wheel → leg.
+    height) under the CoG. Reverse it for wheel → leg. Raises ValueError where a sample is out of the
+    legs' reach or (with ``check_limits``) beyond a joint limit. ``start``, ``end``: :func:`leg_feet`
+    and :func:`wheel_feet` (at ``clutch_wheel``, ``toe_up``) if already known.
     """
-    start = leg_feet(model)
-    end = wheel_feet(model, clutch_wheel, toe_up)
+    start = leg_feet(model) if start is None else start
+    end = wheel_feet(model, clutch_wheel, toe_up, start=start) if end is None else end
     qs, ts = [], []
     n1, n2 = max(2, round(tilt_time / dt)), max(2, round(roll_time / dt))
     for i in range(n1 + 1):
         s = _smooth(i / n1)
         clutch = clutch_leg + s * (clutch_wheel - clutch_leg)
         feet = {k: FootPose(f.x, f.z, s * end[k].pitch) for k, f in start.items()}
-        qs.append(posture(model, clutch, feet))
+        qs.append(posture(model, clutch, feet, check_limits=check_limits))
         ts.append(i / n1 * tilt_time)
+    hips = {k: hip_pitch_joint(model, k, clutch_wheel) for k in SIDES}
     for i in range(1, n2 + 1):
         s = _smooth(i / n2)
         feet = {k: FootPose(f.x + s * (end[k].x - f.x), f.z, end[k].pitch) for k, f in start.items()}
-        qs.append(posture(model, clutch_wheel, feet))
+        qs.append(posture(model, clutch_wheel, feet, check_limits=check_limits, hips=hips))
         ts.append(tilt_time + i / n2 * roll_time)
     return _trajectory(qs, ts)
 

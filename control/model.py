@@ -124,6 +124,14 @@ class RobotModel:
     def __post_init__(self) -> None:
         self.index = {lk.name: i for i, lk in enumerate(self.links)}
         self.joints = [lk for lk in self.links[1:] if lk.joint != "fixed"]
+        # the tree as arrays, for fast forward kinematics
+        self._parent = [self.index[lk.parent] if lk.parent else 0 for lk in self.links]
+        self._origin = np.array([lk.origin for lk in self.links], float)
+        self._axis = np.array([lk.axis for lk in self.links], float)
+        self._com = np.array([lk.com for lk in self.links], float)
+        self._mass = np.array([lk.mass for lk in self.links], float)
+        self._turns = [lk.joint in ("revolute", "continuous") for lk in self.links]
+        self._slides = [lk.joint == "prismatic" for lk in self.links]
 
     @property
     def base(self) -> Link:
@@ -141,33 +149,48 @@ class RobotModel:
         servos = {"neck", "arm", "leg", "gripper"}
         return {k: v for k, v in self.postures[posture].items() if self.links[self.index[k]].group in servos}
 
+    def frames(self, q: dict[str, float], base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+        """(R (n, 3, 3), p (n, 3)): every link frame's rotation and origin, in the frame ``base`` (4, 4)
+        is given in (default: the base frame), links in model order. Joints missing from ``q`` are at 0."""
+        n = len(self.links)
+        R = np.empty((n, 3, 3))
+        P = np.empty((n, 3))
+        if base is None:
+            R[0], P[0] = np.eye(3), 0.0
+        else:
+            base = np.asarray(base, float)
+            R[0], P[0] = base[:3, :3], base[:3, 3]
+        links, parent, origin, axis = self.links, self._parent, self._origin, self._axis
+        for i in range(1, n):
+            Rp = R[parent[i]]
+            P[i] = P[parent[i]] + Rp @ origin[i]
+            angle = q.get(links[i].name, 0.0)
+            if angle and self._turns[i]:
+                R[i] = Rp @ rotation(axis[i], angle)
+            else:
+                R[i] = Rp
+                if angle and self._slides[i]:
+                    P[i] += Rp @ (axis[i] * angle)
+        return R, P
+
     def link_transforms(self, q: dict[str, float], base: np.ndarray | None = None) -> list[np.ndarray]:
         """(4, 4) pose of every link frame, in the frame ``base`` (4, 4) is given in (default: base frame).
 
         Joints missing from ``q`` are at 0.
         """
-        out: list[np.ndarray] = [np.eye(4) if base is None else np.asarray(base, float)]
-        for lk in self.links[1:]:
-            parent = out[self.index[lk.parent]] if lk.parent else out[0]
-            local = np.eye(4)
-            local[:3, 3] = lk.origin
-            angle = q.get(lk.name, 0.0)
-            if lk.joint in ("revolute", "continuous") and angle:
-                local[:3, :3] = rotation(lk.axis, angle)
-            elif lk.joint == "prismatic" and angle:
-                local[:3, 3] += np.asarray(lk.axis) * angle
-            out.append(parent @ local)
-        return out
+        R, P = self.frames(q, base)
+        T = np.zeros((len(self.links), 4, 4))
+        T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, P, 1.0
+        return list(T)
 
     def cog(self, q: dict[str, float], base: np.ndarray | None = None, links: set[str] | None = None) -> np.ndarray:
         """(3,) m, centre of mass of all links (or of ``links``) in the frame of ``base``."""
-        total, acc = 0.0, np.zeros(3)
-        for lk, T in zip(self.links, self.link_transforms(q, base), strict=True):
-            if links is not None and lk.name not in links:
-                continue
-            acc += lk.mass * (T[:3, :3] @ np.asarray(lk.com) + T[:3, 3])
-            total += lk.mass
-        return acc / total
+        R, P = self.frames(q, base)
+        centres = np.einsum("nij,nj->ni", R, self._com) + P
+        m = self._mass
+        if links is not None:
+            m = m * np.array([lk.name in links for lk in self.links])
+        return (m[:, None] * centres).sum(axis=0) / m.sum()
 
     def humanoid_links(self) -> set[str]:
         """Names of the links below (and including) the torso."""

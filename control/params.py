@@ -57,13 +57,18 @@ class HumanoidParams(_Frozen):
 
 
 class ClutchParams(_Frozen):
-    angle_air: float
-    angle_leg: float
-    angle_wheel: float
-    torque: float = Field(gt=0)
+    """The clutch. ``angle_*`` rad are the paper's angles (IV-B) for reference: the ``transform``
+    behaviour takes its angles from the clutch design (:func:`aerohumanoid.control.clutch.clutch_design`);
+    ``angle_air`` is the posture :func:`~aerohumanoid.control.model.build_model` places the clutch pivot
+    for, ``angle_leg`` the ``walk`` behaviour's."""
+
+    angle_air: float = Field(description="rad, paper's air-mode clutch angle; the model's design posture")
+    angle_leg: float = Field(description="rad, paper's leg-mode clutch angle (walk)")
+    angle_wheel: float = Field(description="rad, paper's wheel-mode clutch angle (reference only)")
+    torque: float = Field(gt=0, description="N·m, holding torque when locked")
 
     def angle(self, mode: str) -> float:
-        """rad, the clutch angle used in locomotion mode ``mode`` ('air', 'leg', 'wheel')."""
+        """rad, the paper's clutch angle of locomotion mode ``mode`` ('air', 'leg', 'wheel')."""
         return float(getattr(self, f"angle_{mode}"))
 
 

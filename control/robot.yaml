@@ -34,6 +34,11 @@ humanoid:
   joint_speed: 6.0            # rad/s (assumed, ICS servos ~0.14 s/60°)
   heel_height: 0.016          # m, = wheel radius (paper II-B: wheels' radius equals the heel's height)
 clutch:
+  # The paper's clutch angles (IV-B), kept for reference. The `transform` behaviour takes each mode's
+  # angle and posture from the clutch design (control/clutch.py, `mission design`), not from here.
+  # Still read: angle_air by build_model (the posture the clutch pivot is placed for: the CoG at the
+  # CoG frame's origin, the feet under it), angle_leg by the `walk` behaviour (the design's leg angle
+  # is the same, 25°), angle_wheel by `mission design` (the paper's value, set against the design's).
   angle_air: 0.4363323129985824    # 25°, paper IV-B
   angle_leg: 0.4363323129985824    # 25°
   angle_wheel: 0.6108652381980153  # 35°

@@ -18,7 +18,14 @@ from typing import Any
 import yaml
 from pydantic import ValidationError
 
-from aerohumanoid.control.clutch import DEFAULT_TOE_UP, WHEEL_TOLERANCE, ClutchChoice, clutch_design
+from aerohumanoid.control.clutch import (
+    DEFAULT_TOE_UP,
+    WHEEL_SOLE_CLEARANCE,
+    WHEEL_TOLERANCE,
+    ClutchChoice,
+    clutch_design,
+    evaluate,
+)
 from aerohumanoid.control.design import (
     DesignProblem,
     OrientationDesign,
@@ -33,8 +40,13 @@ THETA_RANGE = (-math.pi / 2, math.pi / 2)
 """rad: from nose straight up to nose straight down; beyond it the problem repeats mirrored."""
 CLUTCH_NOTE = ("clutch angle = torso pitch - flight-unit pitch (paper II-E, eq. 13), valid where the whole "
                "robot's CoG projects into the support: the feet's hull (leg, air; feet level) or the wheel-"
-               "contact segment within a tolerance (wheel; toes up); chosen = largest CoG margin. The paper "
-               "used 25 deg (air, leg) and 35 deg (wheel) for its robot")
+               "contact segment within a tolerance (wheel: the transform behaviour's IK posture, toes up, "
+               "axles under the CoG, soles clear, reachable by its leg -> wheel path); chosen = largest "
+               "margin (wheel: smallest of the CoG's distance to the segment's ends, the clearance beyond "
+               "its minimum and the legs' joint-limit room). The transform behaviour uses these angles; "
+               "the paper used 25 deg (air, leg) and 35 deg (wheel) for its robot")
+Paper = dict[str, tuple[float, bool, float]]
+"""mode -> (the paper's clutch angle rad (robot.yaml ``clutch.angle_*``), valid in this model, margin m)."""
 Clutch = dict[str, ClutchChoice]
 
 
@@ -53,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--theta-fu", type=float, default=0.0, metavar="RAD",
                    help="flight-unit pitch for the clutch analysis (default 0: level, the paper's optimum)")
     p.add_argument("--wheel-toe-up", type=float, default=DEFAULT_TOE_UP, metavar="RAD",
-                   help=f"toe-up pitch of the feet in wheel mode (default {DEFAULT_TOE_UP:.4f} = 20 deg)")
+                   help=f"toe-up pitch of the feet in wheel mode (default {DEFAULT_TOE_UP:.4f} = "
+                        f"{math.degrees(DEFAULT_TOE_UP):.1f} deg, the transform behaviour's)")
     p.add_argument("--wheel-tol", type=float, default=WHEEL_TOLERANCE, metavar="M",
                    help=f"CoG band around the wheel-contact segment (default {WHEEL_TOLERANCE} m)")
     p.add_argument("--clutch-points", type=int, default=361,
@@ -92,20 +105,25 @@ def run(args: argparse.Namespace) -> int:
     if not args.wheel_tol > 0.0:
         return _fail("--wheel-tol must be positive")
     design = optimal_orientation(problem, THETA_RANGE, args.points, args.flat_tol)
+    model = build_model(params)
     try:
-        clutch = clutch_design(build_model(params), args.theta_fu, args.wheel_toe_up, args.wheel_tol,
-                               args.clutch_points)
+        clutch = clutch_design(model, args.theta_fu, args.wheel_toe_up, args.wheel_tol, args.clutch_points)
     except ValueError as e:
         return _fail(f"clutch analysis: {e}")
+    paper: Paper = {}
+    for mode, c in clutch.items():
+        angle = params.clutch.angle(mode)
+        st = evaluate(model, c.mode, angle, args.theta_fu, args.wheel_toe_up, args.wheel_tol, c.path_from)
+        paper[mode] = (angle, st.valid, float(st.margin))
     if args.plot:
         try:
             plot(design, Path(args.plot), clutch)
         except OSError as e:
             return _fail(f"cannot write plot {args.plot}: {e}")
     if args.json:
-        print(json.dumps(to_json(design, clutch), indent=2))
+        print(json.dumps(to_json(design, clutch, paper), indent=2))
     else:
-        print(summary(design, clutch))
+        print(summary(design, clutch, paper))
         if args.plot:
             print(f"figure written to {args.plot}")
     return 0
@@ -122,35 +140,50 @@ def _set_text(s: PitchTorqueSet) -> str:
     return f"tau_y in {ivs} N·m"
 
 
-def clutch_summary(clutch: Clutch) -> list[str]:
-    """Lines of the clutch-angle report (paper II-E, eq. 13)."""
+def clutch_summary(clutch: Clutch, paper: Paper | None = None) -> list[str]:
+    """Lines of the clutch-angle report (paper II-E, eq. 13); ``paper``: the paper's angles checked."""
     leg = clutch["leg"]
     out = [f"  clutch     angle = torso pitch - flight-unit pitch (paper II-E, eq. 13); flight unit at "
-           f"theta_fu = {_deg(leg.theta_fu)}; chosen = largest CoG margin"]
+           f"theta_fu = {_deg(leg.theta_fu)}; chosen = largest margin; the transform behaviour uses these"]
     for mode, c in clutch.items():
         if mode == "wheel":
-            how = (f"feet toe-up {math.degrees(c.toe_up or 0.0):.1f} deg, CoG on the wheel-contact segment "
-                   f"within {1e3 * (c.tolerance or 0.0):.1f} mm")
+            how = (f"transform's IK posture: feet toe-up {math.degrees(c.toe_up or 0.0):.1f} deg, axles under "
+                   f"the CoG, CoG on the wheel-contact segment within {1e3 * (c.tolerance or 0.0):.1f} mm, "
+                   f"soles >= {1e3 * WHEEL_SOLE_CLEARANCE:.1f} mm clear")
+            if c.path_from is not None:
+                how += f", reachable by the leg -> wheel path from {math.degrees(c.path_from):+.1f} deg"
         else:
             how = "feet level, CoG over the soles' hull" + (" (as leg: level feet for take-off and landing)"
                                                            if mode == "air" else "")
         if c.min is None or c.max is None:
             out.append(f"  {mode:<10} NO VALID CLUTCH ANGLE ({how}); least bad {_deg(c.chosen)}, "
-                       f"CoG {-1e3 * c.margin:.1f} mm outside")
+                       f"margin {1e3 * c.margin:.1f} mm")
             continue
         out.append(f"  {mode:<10} valid [{c.min:+.4f}, {c.max:+.4f}] rad ([{math.degrees(c.min):+.1f}, "
                    f"{math.degrees(c.max):+.1f}] deg), ends set by {c.bounds[0]} | {c.bounds[1]}; {how}")
-        out.append(f"             chosen {_deg(c.chosen)}: CoG margin {1e3 * c.margin:.1f} mm, torso pitch "
-                   f"{_deg(c.torso_pitch)}")
+        if mode == "wheel":
+            terms = ", ".join(f"{k} {1e3 * v:.1f}" for k, v in sorted(c.terms.items(), key=lambda kv: kv[1]))
+            out.append(f"             chosen {_deg(c.chosen)}: margin {1e3 * c.margin:.1f} mm (terms, mm: {terms}; "
+                       f"ties go to the next-smallest), torso pitch {_deg(c.torso_pitch)}")
+        else:
+            out.append(f"             chosen {_deg(c.chosen)}: CoG margin {1e3 * c.margin:.1f} mm, torso pitch "
+                       f"{_deg(c.torso_pitch)}")
+        if c.stance_intervals:
+            ivs = ", ".join(f"[{math.degrees(a):+.1f}, {math.degrees(b):+.1f}]" for a, b in c.stance_intervals)
+            out.append(f"             the stance alone (without the path) is valid in {ivs} deg")
         if len(c.intervals) > 1:
             others = ", ".join(f"[{a:+.4f}, {b:+.4f}]" for a, b in c.intervals if (a, b) != (c.min, c.max))
             out.append(f"             also valid: {others} rad")
-    out.append("             the paper used 25 deg (air, leg) and 35 deg (wheel) for its robot; these are "
-               "this model's")
+    if paper:
+        checks = "; ".join(f"{mode} {math.degrees(a):.0f} deg {'valid' if ok else 'NOT valid'} "
+                           f"(margin {1e3 * m:.1f} mm)" for mode, (a, ok, m) in paper.items())
+        out.append(f"             the paper's angles (robot.yaml clutch.angle_*) in this model: {checks}")
+    else:
+        out.append("             the paper used 25 deg (air, leg) and 35 deg (wheel) for its robot")
     return out
 
 
-def summary(design: OrientationDesign, clutch: Clutch | None = None) -> str:
+def summary(design: OrientationDesign, clutch: Clutch | None = None, paper: Paper | None = None) -> str:
     """The human-readable report (the clutch part when ``clutch`` is given)."""
     p = design.problem
     g, lim = p.geometry, p.limits
@@ -168,7 +201,7 @@ def summary(design: OrientationDesign, clutch: Clutch | None = None) -> str:
         out.append("  RESULT     NOTHING IS FEASIBLE: at no theta can the rotors hold the robot's weight "
                    "within their thrust and angle limits")
         out += [f"  note       {n}" for n in design.notes]
-        out += clutch_summary(clutch) if clutch else [f"  clutch     {CLUTCH_NOTE}"]
+        out += clutch_summary(clutch, paper) if clutch else [f"  clutch     {CLUTCH_NOTE}"]
         return "\n".join(out)
     best = design.optimum
     assert best is not None
@@ -204,7 +237,7 @@ def summary(design: OrientationDesign, clutch: Clutch | None = None) -> str:
         out.append(f"  theta = 0  {_set_text(zero)}, width {zero.width:.4f} N·m, hover margin "
                    f"{zero.hover_margin:.3f} N·m (the paper's optimum)")
     out += [f"  note       {n}" for n in design.notes]
-    out += clutch_summary(clutch) if clutch else [f"  clutch     {CLUTCH_NOTE}"]
+    out += clutch_summary(clutch, paper) if clutch else [f"  clutch     {CLUTCH_NOTE}"]
     return "\n".join(out)
 
 
@@ -212,8 +245,9 @@ def _bindings_json(bindings: tuple[Any, ...]) -> list[dict[str, Any]]:
     return [{"rotor": b.rotor, "limit": b.limit} for b in bindings]
 
 
-def to_json(design: OrientationDesign, clutch: Clutch | None = None) -> dict[str, Any]:
-    """The analysis as plain data, SI units (m, kg, N, N·m, rad); ``"clutch"`` is None without ``clutch``."""
+def to_json(design: OrientationDesign, clutch: Clutch | None = None, paper: Paper | None = None) -> dict[str, Any]:
+    """The analysis as plain data, SI units (m, kg, N, N·m, rad); ``"clutch"`` is None without ``clutch``;
+    ``"clutch_paper"``: the paper's angles checked in this model (None without ``paper``)."""
     p = design.problem
     g, lim = p.geometry, p.limits
 
@@ -268,6 +302,8 @@ def to_json(design: OrientationDesign, clutch: Clutch | None = None) -> dict[str
         "hover_feasible_ranges": [list(r) for r in design.hover_ranges()],
         "notes": list(design.notes),
         "clutch": {mode: c.as_dict() for mode, c in clutch.items()} if clutch else None,
+        "clutch_paper": ({mode: {"angle": a, "valid": ok, "margin": m} for mode, (a, ok, m) in paper.items()}
+                         if paper else None),
         "clutch_note": CLUTCH_NOTE,
     }
 

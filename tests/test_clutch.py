@@ -9,14 +9,18 @@ import json
 import math
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import replace
 from pathlib import Path
+from types import SimpleNamespace
 
 import numpy as np
 import pybullet as p
 import pytest
 from scipy.optimize import brentq
 
+from aerohumanoid.behaviors import transform
 from aerohumanoid.control import clutch as C
+from aerohumanoid.control import gait
 from aerohumanoid.control.model import RobotModel, build_model
 from aerohumanoid.control.params import GRAVITY, load_robot_params
 from aerohumanoid.mission import design_cli
@@ -73,23 +77,40 @@ def test_leg_family_keeps_the_feet_flat_and_the_legs_still(model: RobotModel, th
     assert s.cog == pytest.approx(model.cog(s.posture, base), abs=1e-12)
 
 
-@pytest.mark.parametrize("toe_up", [math.radians(15), C.DEFAULT_TOE_UP, math.radians(25)])
-def test_wheel_family_lifts_the_toes_off_the_ground(model: RobotModel, toe_up: float) -> None:
-    s = C.evaluate(model, "wheel", 0.0, toe_up=toe_up)
+@pytest.mark.parametrize("theta", [-0.1, 0.3, 0.62])
+def test_wheel_family_is_the_behaviours_ik(model: RobotModel, theta: float) -> None:
+    """The wheel posture is control/gait.py's (what `transform` takes): toes up about the axles, axles
+    under the whole robot's CoG, only the wheels within the clearance of the floor."""
+    s = C.evaluate(model, "wheel", theta)
+    assert s.posture == gait.wheel_posture(model, theta) and s.posture["torso"] == theta
     soles = model.sole_corners(s.posture)
     g = model.geometry
     heel, toe = soles[[0, 1, 4, 5], 2], soles[[2, 3, 6, 7], 2]
-    np.testing.assert_allclose(toe - heel, g.foot[0] * math.sin(toe_up), atol=1e-12)
+    np.testing.assert_allclose(toe - heel, g.foot[0] * math.sin(gait.TOE_UP), atol=1e-12)
     wheels = model.wheel_contacts(s.posture)
     np.testing.assert_allclose(wheels[:, 2], s.ground, atol=1e-12)
     np.testing.assert_allclose(wheels[:, 0], wheels[0, 0], atol=1e-12)  # one contact line, along y
+    assert s.cog[0] == pytest.approx(wheels[0, 0], abs=1e-6)  # the axles are under the CoG
+    assert abs(s.cog[1]) < 1e-9 and s.cog_margin == pytest.approx(C.WHEEL_TOLERANCE, abs=1e-6)
     r = model.params.humanoid.heel_height
-    assert C.sole_clearance(model, toe_up) == pytest.approx(r * (1 - math.cos(toe_up)), abs=1e-12)
-    assert soles[:, 2].min() - s.ground == pytest.approx(r * (1 - math.cos(toe_up)), abs=1e-12)
-    assert 0.0 < s.clearance <= r * (1 - math.cos(toe_up)) + 1e-12
-    assert s.lowest_other in ("l_foot", "r_foot")
-    with pytest.raises(ValueError, match="toe"):
+    assert C.sole_clearance(model) == pytest.approx(r * (1 - math.cos(gait.TOE_UP)), abs=1e-12)
+    assert s.clearance == pytest.approx(C.sole_clearance(model), abs=1e-12) and s.lowest_other in ("l_foot", "r_foot")
+    assert s.terms["clearance"] == pytest.approx(s.clearance - C.WHEEL_SOLE_CLEARANCE)
+    assert s.terms["segment"] == pytest.approx(np.ptp(s.contacts[:, 1]) / 2, abs=1e-6)
+    assert s.terms["joints"] == pytest.approx(C.leg_length(model) * C.joint_room(model, s.posture))
+    assert s.margin == min(s.terms.values()) and s.valid
+    with pytest.raises(ValueError, match="soles"):
         C.clutch_design(model, wheel_toe_up=0.0)
+    with pytest.raises(ValueError, match="soles"):  # lifts them 0.7 mm: less than the behaviour needs
+        C.clutch_design(model, wheel_toe_up=0.3)
+
+
+def test_wheel_family_ends_where_the_legs_do_not_reach(model: RobotModel) -> None:
+    for theta in (-0.3, 0.8):
+        s = C.evaluate(model, "wheel", theta)
+        assert not s.valid and not s.feasible and s.failure() == "reach" and s.posture == {}
+        with pytest.raises(ValueError, match="reach"):
+            gait.wheel_posture(model, theta)
 
 
 def test_joint_limits_bound_the_sweep(model: RobotModel, design: dict[str, C.ClutchChoice]) -> None:
@@ -104,7 +125,7 @@ def test_joint_limits_bound_the_sweep(model: RobotModel, design: dict[str, C.Clu
 # ------------------------------------------------------------------------------ valid set, choice
 
 
-@pytest.mark.parametrize("mode", C.MODES)
+@pytest.mark.parametrize("mode", ["leg", "air"])
 def test_interval_ends_are_where_the_cog_leaves_the_support(model: RobotModel, design: dict[str, C.ClutchChoice],
                                                              mode: C.Mode) -> None:
     c = design[mode]
@@ -138,19 +159,49 @@ def test_leg_choice_centres_the_cog_over_the_feet(model: RobotModel, design: dic
         assert st.contacts[:, 0].min() < st.cog[0] < st.contacts[:, 0].max()
 
 
-def test_wheel_choice_puts_the_cog_over_the_wheel_line(model: RobotModel, design: dict[str, C.ClutchChoice]) -> None:
+def test_wheel_interval_is_where_the_behaviour_can_take_the_posture(model: RobotModel,
+                                                                  design: dict[str, C.ClutchChoice]) -> None:
+    """Below the interval the leg → wheel path (from the leg angle) breaks an ankle limit, above it the
+    IK finds no axle position under the CoG; the stance alone reaches further down."""
+    c, leg = design["wheel"], design["leg"]
+    assert c.feasible and len(c.intervals) == 1 and c.min < c.chosen < c.max
+    assert c.path_from == leg.chosen and c.bounds == ("path joint l_foot", "reach")
+    assert (c.min, c.max) == pytest.approx((math.radians(27.24), math.radians(36.38)), abs=1e-3)
+    (lo, hi), = c.stance_intervals
+    assert lo < math.radians(-8) and hi == pytest.approx(c.max, abs=1e-8)
+    assert C.evaluate(model, "wheel", c.min, path_from=leg.chosen).margin == pytest.approx(0.0, abs=1e-6)
+    for end, outward in ((c.min, -1.0), (c.max, 1.0)):
+        assert C.evaluate(model, "wheel", end - outward * 1e-4, path_from=leg.chosen).valid
+        gait.leg_to_wheel(model, leg.chosen, end - outward * 1e-4)  # the behaviour's path exists
+        out = C.evaluate(model, "wheel", end + outward * 1e-4, path_from=leg.chosen)
+        assert not out.valid and out.failure() == c.bounds[end == c.max]
+    below = c.min - 0.05
+    assert C.evaluate(model, "wheel", below).valid  # a valid stance ...
+    with pytest.raises(ValueError, match="l_foot|r_foot"):
+        gait.leg_to_wheel(model, leg.chosen, below)  # ... that the behaviour cannot reach
+    with pytest.raises(ValueError, match="reach"):
+        gait.wheel_posture(model, c.max + 0.05)
+
+
+def test_wheel_choice_has_the_most_joint_room(model: RobotModel, design: dict[str, C.ClutchChoice]) -> None:
+    """The margin is the clearance beyond its minimum everywhere (the toe-up fixes it), so the legs'
+    joint room decides: none of the valid angles has more, and the choice is the behaviour's posture."""
     c = design["wheel"]
-    s = C.evaluate(model, "wheel", c.chosen)
-    assert c.margin == pytest.approx(C.WHEEL_TOLERANCE, abs=1e-6)
-    assert s.cog[0] == pytest.approx(s.contacts[0, 0], abs=1e-6)
-    assert c.toe_up == C.DEFAULT_TOE_UP and c.tolerance == C.WHEEL_TOLERANCE
-    # the band's ends: the CoG's x is within the tolerance of the wheels' x there
-    for end in (c.min, c.max):
-        st = C.evaluate(model, "wheel", end)
-        assert abs(st.cog[0] - st.contacts[0, 0]) == pytest.approx(C.WHEEL_TOLERANCE, abs=1e-6)
-    wider = C.choose_clutch(model, "wheel", tolerance=0.01)
-    assert wider.min < c.min and wider.max > c.max
-    assert wider.chosen == pytest.approx(c.chosen, abs=1e-6)
+    s = C.evaluate(model, "wheel", c.chosen, path_from=c.path_from)
+    assert s.posture == c.posture == gait.wheel_posture(model, c.chosen) and s.valid
+    assert c.terms == s.terms and c.margin == pytest.approx(C.sole_clearance(model) - C.WHEEL_SOLE_CLEARANCE)
+    assert c.terms["joints"] > 0.02 > c.margin and c.terms["segment"] > c.terms["joints"]
+    assert c.toe_up == gait.TOE_UP and c.tolerance == C.WHEEL_TOLERANCE
+    for theta in np.linspace(c.min, c.max, 41):
+        st = C.evaluate(model, "wheel", float(theta), path_from=c.path_from)
+        assert st.valid and st.margin <= c.margin + 1e-12  # the clearance term, or less near the ends
+        assert st.terms["joints"] <= c.terms["joints"] + 1e-9
+    # the joint room peaks where the path's ankle and the stance's knee meet, near the paper's 35 deg
+    assert c.chosen == pytest.approx(math.radians(35.55), abs=math.radians(0.05))
+    path = gait.leg_to_wheel(model, c.path_from, c.chosen)
+    assert path.at(path.duration) == pytest.approx({k: c.posture[k] for k in path.names}, abs=1e-12)
+    wider = C.choose_clutch(model, "wheel", tolerance=0.01)  # the CoG is on the line: the band does not bind
+    assert (wider.min, wider.max, wider.chosen) == pytest.approx((c.min, c.max, c.chosen), abs=1e-9)
 
 
 def test_a_pitched_flight_unit_shifts_the_clutch(model: RobotModel, design: dict[str, C.ClutchChoice]) -> None:
@@ -298,16 +349,42 @@ def segment_offsets(point: np.ndarray, a: np.ndarray, b: np.ndarray) -> tuple[fl
     return off, along
 
 
-@pytest.mark.parametrize("offset", [0.0, -0.05, 0.05])
+def straight_legs_posture(model: RobotModel, theta: float) -> dict[str, float]:
+    """rad, the wheel posture's best try above the interval: toes up, the axles as far forward as the
+    legs reach (straight legs), still behind the CoG."""
+    start = gait.leg_feet(model)
+    a, b = start["l"].x, start["l"].x + 0.3
+
+    def at(x: float) -> dict[str, gait.FootPose]:
+        return {k: gait.FootPose(x, f.z, -gait.TOE_UP) for k, f in start.items()}
+
+    for _ in range(60):
+        mid = 0.5 * (a + b)
+        try:
+            gait.posture(model, theta, at(mid), check_limits=False)
+            a = mid
+        except ValueError:
+            b = mid
+    return gait.posture(model, theta, at(a), check_limits=False)
+
+
+@pytest.mark.parametrize("where", ["chosen", "min", "max", "above"])
 def test_wheel_cog_on_the_contact_segment_only_inside_the_interval(model: RobotModel,
                                                                    design: dict[str, C.ClutchChoice],
-                                                                   offset: float) -> None:
+                                                                   where: str) -> None:
     """Placed on its wheels (the flight unit's attitude would be held by thrust): the engine's contacts
-    are the wheels alone, and the CoG lies on their segment within tolerance at the chosen angle and
-    not 0.05 rad outside either end of the interval."""
+    are the wheels alone, the soles clear by more than the behaviour's minimum, and the CoG lies on the
+    wheels' segment within tolerance at the chosen angle and at either end of the interval. Above it
+    the legs, straight, leave the axles behind the CoG: off the segment."""
     c = design["wheel"]
-    theta = c.chosen if offset == 0.0 else (c.max + offset if offset > 0 else c.min + offset)
-    stance = C.evaluate(model, "wheel", theta)
+    theta = {"chosen": c.chosen, "min": c.min + 1e-4, "max": c.max - 1e-4, "above": c.max + 0.05}[where]
+    if where == "above":
+        q = straight_legs_posture(model, theta)
+        ground = float(model.wheel_contacts(q)[:, 2].min())
+        stance = replace(C.evaluate(model, "wheel", c.chosen), posture=q, ground=ground)
+    else:
+        stance = C.evaluate(model, "wheel", theta, path_from=c.path_from)
+        assert stance.valid
     with world() as (client, floor):
         body, _ = place(client, model, stance)
         wheels = {n: floor_points(client, body, floor, n) for n in ("l_wheel_out", "l_wheel_in", "r_wheel_in",
@@ -317,16 +394,30 @@ def test_wheel_cog_on_the_contact_segment_only_inside_the_interval(model: RobotM
         for lk in model.links:
             if lk.shapes and lk.group != "wheel" and lk.name != model.base.name:
                 others = floor_points(client, body, floor, lk.name)
-                assert all(d > DROP + 0.5e-3 for d, _ in others), lk.name  # the soles are lifted
+                assert all(d > DROP + C.WHEEL_SOLE_CLEARANCE for d, _ in others), lk.name  # only the wheels touch
         foot = min(d for d, _ in floor_points(client, body, floor, "l_foot"))
         assert foot - DROP == pytest.approx(C.sole_clearance(model), abs=1e-5)
         a, b = wheels["l_wheel_out"][0][1], wheels["r_wheel_out"][0][1]
         off, along = segment_offsets(pybullet_cog(client, model, body), a, b)
     assert 0.0 < along < 1.0
-    if offset == 0.0:
-        assert off <= C.WHEEL_TOLERANCE
-    else:
+    if where == "above":
         assert off > C.WHEEL_TOLERANCE
+    else:
+        assert off <= 1e-5  # on the segment (well within the 5 mm tolerance)
+
+
+def test_transform_takes_its_angles_from_the_design(model: RobotModel, design: dict[str, C.ClutchChoice]) -> None:
+    """The behaviour's angles and postures are the (cached) design's, once per model content."""
+    ctx = SimpleNamespace(robot=SimpleNamespace(model=model))
+    for mode, c in design.items():
+        got = transform.mode_clutch(ctx, mode)  # type: ignore[arg-type]
+        assert got.chosen == pytest.approx(c.chosen, abs=1e-12) and got.posture == pytest.approx(c.posture)
+        assert transform.clutch_angle(ctx, mode) == got.chosen  # type: ignore[arg-type]
+    again = build_model(load_robot_params())  # an equal model: the same cached design
+    assert C.cached_clutch_choice(again, "wheel") is C.cached_clutch_choice(model, "wheel")
+    heavier = build_model(load_robot_params(overrides={"payload_mass": 0.1}))
+    assert C._model_key(heavier) != C._model_key(model)
+    assert transform.SOLE_CLEARANCE == C.WHEEL_SOLE_CLEARANCE
 
 
 # ------------------------------------------------------------------------------------------ CLI
@@ -349,20 +440,32 @@ def test_cli_reports_the_clutch(tmp_path: Path, capsys: pytest.CaptureFixture[st
             assert out[mode][key] == pytest.approx(getattr(c, key), abs=1e-9)
         assert out[mode]["posture"]["torso"] == pytest.approx(c.chosen)
     png = tmp_path / "design.png"
-    assert run_cli(["--points", "31", "--clutch-points", "91", "--wheel-toe-up", "0.3", "--plot", str(png)]) == 0
+    wheel = out["wheel"]
+    assert wheel["bounds"] == ["path joint l_foot", "reach"]
+    assert wheel["path_from"] == pytest.approx(design["leg"].chosen)
+    assert set(wheel["terms"]) == {"segment", "clearance", "joints"} and len(wheel["stance_intervals"]) == 1
+    assert run_cli(["--points", "31", "--clutch-points", "91", "--wheel-toe-up", "0.6", "--plot", str(png)]) == 0
     text = capsys.readouterr().out
     assert "clutch     angle = torso pitch - flight-unit pitch (paper II-E, eq. 13)" in text
     assert "chosen +0.4363 rad (+25.0 deg)" in text
-    assert "toe-up 17.2 deg" in text
+    assert "toe-up 34.4 deg" in text and "reachable by the leg -> wheel path from +25.0 deg" in text
+    assert run_cli(["--clutch-points", "91"]) == 0
+    text = capsys.readouterr().out
+    c = design["wheel"]
+    assert (f"wheel      valid [{c.min:+.4f}, {c.max:+.4f}] rad ([{math.degrees(c.min):+.1f}, "
+            f"{math.degrees(c.max):+.1f}] deg), ends set by path joint l_foot | reach") in text
+    assert f"chosen {c.chosen:+.4f} rad" in text and "wheel 35 deg valid" in text
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     assert run_cli(["--wheel-toe-up", "-0.1"]) == 2
     assert "does not lift the soles" in capsys.readouterr().err
 
 
-def test_a_band_narrower_than_the_grid_is_still_found(model: RobotModel, design: dict[str, C.ClutchChoice]) -> None:
-    """A 0.5 mm band is < 1 deg wide, the 31-point grid is 6 deg apart: the refinement must find it."""
-    c = C.choose_clutch(model, "wheel", tolerance=0.0005, points=31)
-    assert c.feasible and c.margin == pytest.approx(0.0005, abs=1e-7)
-    assert c.chosen == pytest.approx(design["wheel"].chosen, abs=1e-5)
-    assert c.min < c.chosen < c.max and c.max - c.min < math.radians(1.5)
-    assert C.evaluate(model, "wheel", c.min - 1e-6, tolerance=0.0005).failure() == "cog"
+@pytest.mark.parametrize("mode", ["leg", "wheel"])
+def test_a_coarse_grid_finds_the_same_design(model: RobotModel, design: dict[str, C.ClutchChoice],
+                                             mode: C.Mode) -> None:
+    """31 points, 6 deg apart: the refinement (Brent, bisection) lands on the same angles."""
+    c = C.choose_clutch(model, mode, points=31)
+    ref = design[mode]
+    assert c.chosen == pytest.approx(ref.chosen, abs=1e-6)
+    assert (c.min, c.max) == pytest.approx((ref.min, ref.max), abs=1e-8)
+    assert c.bounds == ref.bounds
