@@ -21,7 +21,7 @@ import numpy as np
 from pydantic import Field
 
 from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
-from aerohumanoid.behaviors.transform import LIFTOFF_FORCE, MAX_TILT
+from aerohumanoid.behaviors.transform import LIFTOFF_FORCE, MAX_TILT, clutch_angle
 from aerohumanoid.control import gait, ground
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
 
@@ -63,7 +63,7 @@ class Walk(Behavior):
         assert isinstance(a, WalkArgs)
         robot = ctx.robot
         s = ctx.state
-        clutch = robot.params.clutch.angle("leg")
+        clutch = clutch_angle(ctx, "leg")  # the clutch design's (eq. 13), as transform uses
         self._gait = gait.walk_gait(robot.model, a.distance, a.step_length, clutch)
         self._limits = ground.leg_accel_limits(robot.params, a.assist) if a.thrust else None
         self._roll, self._yaw = gait.support_attitude(robot.model, s.joints, "l", s.rpy)

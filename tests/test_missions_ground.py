@@ -19,7 +19,11 @@ from scenario import col as _col
 from scenario import in_state as _in
 
 import aerohumanoid.worlds as worlds
+from aerohumanoid.control.clutch import cached_clutch_choice
+from aerohumanoid.control.model import build_model
+from aerohumanoid.control.params import load_robot_params
 
+WHEEL_CLUTCH = cached_clutch_choice(build_model(load_robot_params()), "wheel").chosen
 PAPER_WALK_SPEED = 0.003
 PAPER_WHEEL_SPEED = 0.4
 PAPER_CONTACT_RMS = 0.80  # N (81.9 gf)
@@ -95,7 +99,8 @@ def test_wheel_drive_mission(tmp_path: Path, probe: None) -> None:
     wheel = _in(rows, "to_wheels/settle") + _in(rows, "drive") + _in(rows, "to_feet/prepare")
     assert all(r["mode"] == "wheel" for r in wheel)
     _assert_on_wheels(wheel)
-    assert np.abs(_col(wheel, "clutch") - np.radians(35)).max() < 0.05  # the wheel mode's clutch angle
+    # the wheel mode's clutch angle, as the clutch design (eq. 13) chose it
+    assert np.abs(_col(wheel, "clutch") - WHEEL_CLUTCH).max() < 0.05
     drive = _in(rows, "drive")
     xy = _col(drive, "x", "y")
     assert xy[-1, 0] - xy[0, 0] == pytest.approx(2.0, abs=0.05)
@@ -189,7 +194,7 @@ def test_landing_on_the_wheels_and_standing_up(tmp_path: Path, probe: None) -> N
     wheel = settle[20:] + _in(rows, "drive_2")  # 0.2 s after touchdown on
     assert all(r["mode"] == "wheel" for r in wheel)
     _assert_on_wheels(wheel)
-    assert np.abs(_col(wheel, "clutch") - np.radians(35)).max() < 0.05
+    assert np.abs(_col(wheel, "clutch") - WHEEL_CLUTCH).max() < 0.05
     target = _col(wheel, "contact_target")[:, 0]
     assert np.all(target > 0)
     assert np.mean(_col(wheel, "contact_left", "contact_right").sum(axis=1)) == pytest.approx(target[0], rel=0.2)
