@@ -47,9 +47,9 @@ def main() -> None:
     joints = per_call_us(robot._apply_joint_commands, n)
     states = per_call_us(lambda: p.getLinkStates(robot.body.id, robot._servo_idx, physicsClientId=cl), 2000)
     step_air = per_call_us(lambda: p.stepSimulation(physicsClientId=cl), 200)
-    sub = robot.substeps
-    print(f"physics: {sub} steps per 100 Hz tick ({100 * sub} Hz), {len(robot.model.joints)} joints, "
-          f"{len(robot._act_idx) + 4} position-controlled, 4 passive wheels")
+    sub, sub_air = robot.substeps, robot._active_substeps
+    print(f"physics: {sub} steps per 100 Hz tick ({100 * sub} Hz) in contact, {sub_air} in free flight; "
+          f"{len(robot.model.joints)} joints, {len(robot._act_idx) + 4} position-controlled, 4 passive wheels")
     print(f"  stepSimulation standing on the feet   {stand:8.1f} µs")
     print(f"  stepSimulation hovering               {step_air:8.1f} µs")
     print(f"control tick (SimRobot.step), standing  {tick_stand:8.1f} µs  -> real-time factor {1e4 / tick_stand:5.1f}")
@@ -58,7 +58,8 @@ def main() -> None:
     print(f"  sensing (truth, mocap, IMU, joints)   {sense:8.1f} µs")
     print(f"  joint commands                        {joints:8.1f} µs")
     print(f"  rotor link states (per substep)       {states:8.1f} µs")
-    rest = tick_air - sub * step_air - ctrl - sense - joints - sub * states
+    print(f"  contact proximity check               {per_call_us(robot._near_contact, 2000):8.1f} µs")
+    rest = tick_air - sub_air * step_air - ctrl - sense - joints - sub_air * states
     print(f"  rest (forces, servos, lag) per tick   {rest:8.1f} µs")
     robot.close()
 
