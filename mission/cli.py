@@ -89,7 +89,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     except ImportError as e:
         _err(f"the PyBullet worlds are not available ({e})")
         return 1
-    console = Console(highlight=False)
+    console = Console(highlight=False, soft_wrap=True)
     console.print(f"[bold]{mission.name}[/bold]: {len(mission.steps)} steps in world '{mission.world}'"
                   f" (seed {args.seed})")
     try:

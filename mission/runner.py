@@ -146,7 +146,7 @@ class Runner:
         self.compiled = compiled
         self.mission = compiled.mission
         self.backend = backend
-        self.console = console or Console(stderr=False, highlight=False)
+        self.console = console or Console(stderr=False, highlight=False, soft_wrap=True)
         self.realtime = realtime
         self.log_path = Path(log_path) if log_path else None
         self.report_path = Path(report_path) if report_path else None
