@@ -14,7 +14,7 @@ from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, ClassVar, Protocol
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict
+from pydantic import BaseModel, ConfigDict, model_validator
 
 from aerohumanoid.control.model import RobotModel
 from aerohumanoid.control.params import RobotParams
@@ -76,9 +76,31 @@ class Robot(Protocol):
 
 
 class Args(BaseModel):
-    """Base of every behaviour's argument model: unknown keys are errors."""
+    """Base of every behaviour's argument model: unknown keys are errors, numbers are finite, and a
+    boolean is never taken for a number (YAML's ``true`` is not 1 m)."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _no_booleans_for_numbers(cls, data: Any) -> Any:
+        if isinstance(data, dict):
+            for name, field in cls.model_fields.items():
+                if name in data and _takes_numbers(field.annotation) and _has_bool(data[name]):
+                    raise ValueError(f"'{name}': expected a number, got a boolean ({data[name]!r})")
+        return data
+
+
+def _takes_numbers(annotation: Any) -> bool:
+    """Whether a field's type is made of numbers (float, int, tuples of them, optional), not bool."""
+    text = str(annotation)
+    return ("float" in text or "int" in text) and "bool" not in text
+
+
+def _has_bool(value: Any) -> bool:
+    if isinstance(value, bool):
+        return True
+    return isinstance(value, (list, tuple)) and any(isinstance(v, bool) for v in value)
 
 
 @dataclass

@@ -20,5 +20,7 @@ class Wait(Behavior):
         self._left = self.args.seconds
 
     def tick(self, ctx: Context) -> Outcome | None:
+        if self._left <= 1e-9:  # this tick is `seconds` after the first one
+            return Outcome.SUCCEEDED
         self._left -= ctx.dt
-        return Outcome.SUCCEEDED if self._left <= 1e-9 else None
+        return None

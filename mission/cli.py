@@ -64,6 +64,31 @@ def cmd_validate(args: argparse.Namespace) -> int:
     return 2 if bad else 0
 
 
+def _unwritable(path: Path) -> str | None:
+    """Why a file cannot be written at ``path`` (its folder is created if missing), or None."""
+    if path.is_dir():
+        return "it is a directory"
+    if any(parent.exists() and not parent.is_dir() for parent in path.parents):
+        return "a folder on its path is a file"
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        return e.strerror or str(e)
+    if not os.access(path.parent, os.W_OK) or (path.exists() and not os.access(path, os.W_OK)):
+        return "permission denied"
+    return None
+
+
+def _seed(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if not 0 <= value < 2**32:
+        raise argparse.ArgumentTypeError(f"must be between 0 and 2**32 - 1, got {value}")
+    return value
+
+
 def cmd_run(args: argparse.Namespace) -> int:
     from rich.console import Console
 
@@ -84,6 +109,11 @@ def cmd_run(args: argparse.Namespace) -> int:
     stamp = time.strftime("%Y%m%d-%H%M%S")
     report_path = Path(args.report or f"runs/{mission.name}-{stamp}.json")
     log_path = Path(args.log or f"runs/{mission.name}-{stamp}.csv")
+    for path in (report_path, log_path):  # before the robot moves, not after the mission
+        problem = _unwritable(path)
+        if problem:
+            _err(f"cannot write {path}: {problem}")
+            return 2
     try:
         from aerohumanoid.worlds import create
     except ImportError as e:
@@ -229,7 +259,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("run", help="run a mission in PyBullet (headless unless --gui)")
     p.add_argument("file", metavar="FILE")
     p.add_argument("--gui", action="store_true", help="open the PyBullet window")
-    p.add_argument("--seed", type=int, default=0, help="seed of sensor noise etc. (default 0)")
+    p.add_argument("--seed", type=_seed, default=0, help="seed of sensor noise etc. (default 0)")
     p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a mission parameter")
     p.add_argument("--report", metavar="PATH", help="report JSON (default runs/<mission>-<time>.json)")
     p.add_argument("--log", metavar="PATH", help="log CSV (default runs/<mission>-<time>.csv)")

@@ -6,6 +6,8 @@ as one :class:`MissionInvalid`, so a file's errors are all listed at once.
 
 from __future__ import annotations
 
+import math
+
 import difflib
 import re
 from collections.abc import Iterable, Mapping
@@ -353,8 +355,9 @@ class _Checker:
         t, r, on = (n if n is None or id(n) not in self.bad_refs else None
                     for n in (item.get("timeout"), item.get("retry"), item.get("on")))
         if t is not None:
-            if isinstance(t.value, bool) or not isinstance(t.value, (int, float)) or not t.value > 0:
-                self.err(t, f"'timeout' must be a positive number of seconds (got {t.value!r})")
+            if (isinstance(t.value, bool) or not isinstance(t.value, (int, float)) or not t.value > 0
+                    or not math.isfinite(t.value)):
+                self.err(t, f"'timeout' must be a positive, finite number of seconds (got {t.value!r})")
             else:
                 step.timeout = float(t.value)
         if r is not None:

@@ -93,8 +93,19 @@ def test_run_set_report_and_log_paths(tmp_path, capsys, stub_world):
     assert main(["run", write(tmp_path, WAIT), "--set", "s=0.5", "--report", str(rep), "--log", str(log)]) == 0
     report = json.loads(rep.read_text())
     assert report["params"] == {"s": 0.5}
-    assert report["steps"][0]["end"] == pytest.approx(0.49)
+    assert report["steps"][0]["end"] == pytest.approx(0.5)
     assert log.read_text().startswith("t,state,mode,")
+
+
+def test_run_refuses_unwritable_report_or_log_before_creating_the_world(tmp_path, capsys, stub_world):
+    mission = write(tmp_path, WAIT)
+    assert main(["run", mission, "--report", str(tmp_path)]) == 2
+    assert "it is a directory" in capsys.readouterr().err
+    blocker = tmp_path / "file"
+    blocker.write_text("x")
+    assert main(["run", mission, "--log", str(blocker / "l.csv")]) == 2
+    assert "a folder on its path is a file" in capsys.readouterr().err
+    assert stub_world == []
 
 
 def test_run_failed_and_aborted_exit_1(tmp_path, capsys, stub_world, monkeypatch):

@@ -126,7 +126,7 @@ def test_structure_errors():
         (9, 11, "bad step name '3rd'"),
         (11, 11, "'next' is reserved"),
         (15, 11, "duplicate step name 'twin' (first at line 13)"),
-        (18, 14, "'timeout' must be a positive number of seconds (got -2)"),
+        (18, 14, "'timeout' must be a positive, finite number of seconds (got -2)"),
         (19, 12, "'retry' must be a whole number >= 0 (got 1.5)"),
         (21, 9, "'on' must be a mapping of outcome: target"),
         (23, 18, "the target of 'failed' must be a step name"),
@@ -299,3 +299,12 @@ def test_a_refused_tag_does_not_hide_the_files_other_errors():
     got = sorted((e.line, e.col, e.message.split(";")[0]) for e in errs)
     assert [(g[0], g[1]) for g in got] == [(2, 8), (4, 21), (5, 5)], got
     assert "tag '!!python/object:os.system' is not allowed" in got[1][2]
+
+
+def test_infinite_numbers_and_booleans_are_not_numbers():
+    errs = text_errors("mission: x\nsteps:\n  - wait: {seconds: .inf}\n    timeout: .inf\n"
+                       "  - transform: {to: air, height: true}\n")
+    got = [(e.line, e.col, e.message) for e in errs]
+    assert (3, 21) == got[0][:2] and "finite" in got[0][2]
+    assert (4, 14) == got[1][:2] and "finite" in got[1][2]
+    assert got[2][0] == 5 and "expected a number, got a boolean" in got[2][2]

@@ -73,7 +73,7 @@ def test_timeout_is_robot_time_not_wall_clock(tmp_path, monkeypatch):
 def test_wait_runs_for_its_robot_time(tmp_path):
     result, _, _, _ = run("mission: w\nsteps:\n  - wait: {seconds: 0.5}\n", tmp_path)
     assert result.outcome == "succeeded"
-    assert result.report["steps"][0]["end"] == pytest.approx(0.49, abs=1e-9)  # 50 ticks from t = 0
+    assert result.report["steps"][0]["end"] == pytest.approx(0.5, abs=1e-9)  # 50 ticks waited from t = 0
 
 
 def test_retries_count_and_fresh_instances(tmp_path):
@@ -348,4 +348,5 @@ def test_realtime_paces_to_the_wall_clock(tmp_path, monkeypatch):
     monkeypatch.setattr(runner_mod.time, "sleep", lambda s: sleeps.append(s))
     monkeypatch.setattr(runner_mod.time, "monotonic", lambda: 0.0)
     run("mission: rt\nsteps:\n  - wait: {seconds: 0.05}\n", tmp_path, realtime=True)
-    assert len(sleeps) == 5 and sleeps[-1] == pytest.approx(0.05)
+    # 5 ticks waited, the sixth ends the step; each is paced to its robot time
+    assert len(sleeps) == 6 and sleeps[-1] == pytest.approx(0.06)
