@@ -85,8 +85,8 @@ class Args(BaseModel):
     @classmethod
     def _no_booleans_for_numbers(cls, data: Any) -> Any:
         if isinstance(data, dict):
-            for name, field in cls.model_fields.items():
-                if name in data and _takes_numbers(field.annotation) and _has_bool(data[name]):
+            for name, info in cls.model_fields.items():
+                if name in data and _takes_numbers(info.annotation) and _has_bool(data[name]):
                     raise ValueError(f"'{name}': expected a number, got a boolean ({data[name]!r})")
         return data
 

@@ -6,9 +6,8 @@ as one :class:`MissionInvalid`, so a file's errors are all listed at once.
 
 from __future__ import annotations
 
-import math
-
 import difflib
+import math
 import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
