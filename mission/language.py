@@ -499,7 +499,7 @@ def load_mission(path: str | Path, overrides: Mapping[str, str] | None = None, *
 
 
 def _check_world(c: _Checker, m: Mission, world: Node | None, wparams: Node | None) -> None:
-    from aerohumanoid.worlds.specs import WORLD_PARAMS, check_world
+    from aerohumanoid.control.world_params import WORLD_PARAMS, check_world
 
     if world is not None:
         if not isinstance(world.value, str):

@@ -22,10 +22,10 @@ import numpy as np
 import pybullet as p
 
 from aerohumanoid.control.params import SensingParams
+from aerohumanoid.control.world_params import TransportParams, WallParams
 from aerohumanoid.worlds.grasp import fix_in_place
 from aerohumanoid.worlds.markers import add_marker, facing_quaternion, marker_corners_world
 from aerohumanoid.worlds.sim import SimRobot
-from aerohumanoid.worlds.specs import TransportParams, WallParams
 
 OBJECT_FRICTION = 0.8
 """lateral friction of the plate and the box (foam, cardboard)."""

@@ -7,10 +7,10 @@ from typing import Any
 import pybullet as p
 
 from aerohumanoid.control.params import RobotParams
+from aerohumanoid.control.world_params import BarrierParams, check_world
 from aerohumanoid.worlds.camera import StereoCameraModel
 from aerohumanoid.worlds.scenes import SCENES
 from aerohumanoid.worlds.sim import SimRobot
-from aerohumanoid.worlds.specs import BarrierParams, check_world
 
 FLOOR_FRICTION = 0.8
 

@@ -1,4 +1,5 @@
-"""World names and their parameters, checked without importing pybullet (the compiler uses this)."""
+"""World names and their parameters: plain data, checked by the mission compiler without importing the
+simulation, and used by `worlds/` to build the scenes."""
 
 from __future__ import annotations
 
