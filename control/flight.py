@@ -45,6 +45,7 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from aerohumanoid.control.allocation import Allocator
 from aerohumanoid.control.params import GRAVITY, RobotParams, _deep_merge
+from aerohumanoid.control.trajectory import wrap_angle
 from aerohumanoid.control.types import FlightCommand, FlightMode, FlightSetpoint
 
 DEFAULT_GAINS_FILE = Path(__file__).with_name("gains.yaml")
@@ -108,14 +109,6 @@ def load_flight_gains(path: str | Path | None = None, overrides: dict[str, Any] 
     if overrides:
         data = _deep_merge(data, overrides)
     return FlightGains.model_validate(data)
-
-
-def _wrap(angle: float) -> float:
-    """angle wrapped to (−π, π]."""
-    a = math.fmod(angle + math.pi, 2.0 * math.pi)
-    if a <= 0.0:
-        a += 2.0 * math.pi
-    return a - math.pi
 
 
 def _floats(x: Any) -> list[float]:
@@ -254,7 +247,7 @@ class FlightController:
 
         # Attitude loop (CoG frame).
         akp, aki, akd, ailim = self._att
-        er, ep, eyaw = _wrap(sr - roll), _wrap(sp - pitch), _wrap(syaw - yaw)
+        er, ep, eyaw = wrap_angle(sr - roll), wrap_angle(sp - pitch), wrap_angle(syaw - yaw)
         (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = self._inertia
         hx = i00 * wx + i01 * wy + i02 * wz
         hy = i10 * wx + i11 * wy + i12 * wz

@@ -17,15 +17,12 @@ from collections import defaultdict
 from collections.abc import Mapping
 from typing import Any, Literal
 
+from aerohumanoid.control.trajectory import wrap_angle
+
 HOVER = "hover"
 _AXES = ("x", "y", "z")
 _ANGLES = ("roll", "pitch", "yaw")
 Reduce = Literal["rms", "mean", "max"]
-
-
-def wrap_angle(a: float) -> float:
-    """rad, ``a`` wrapped to [-π, π)."""
-    return (a + math.pi) % (2 * math.pi) - math.pi
 
 
 def _num(row: Mapping[str, Any], key: str) -> float | None:

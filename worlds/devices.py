@@ -14,6 +14,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from aerohumanoid.control.params import FlightUnitParams, SensingParams
+from aerohumanoid.control.trajectory import wrap_angle
 
 
 @dataclass
@@ -99,7 +100,7 @@ class Imu:
     def measure(self, true_rpy: np.ndarray, true_omega_body: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """(rpy (3,) rad, body rate (3,) rad/s)."""
         rpy = true_rpy + self.att_bias + self.rng.normal(0.0, self.sensing.attitude_noise, 3)
-        rpy[2] = math.atan2(math.sin(rpy[2]), math.cos(rpy[2]))
+        rpy[2] = wrap_angle(rpy[2])
         omega = true_omega_body + self.gyro_bias + self.rng.normal(0.0, self.sensing.gyro_noise, 3)
         return rpy, omega
 

@@ -311,7 +311,3 @@ class SimRobot:
     def close(self) -> None:
         if p.isConnected(self.client):
             p.disconnect(self.client)
-
-
-def yaw_wrap(a: float) -> float:
-    return math.atan2(math.sin(a), math.cos(a))
