@@ -5,7 +5,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from aerohumanoid.behaviors.base import Args, Behavior, Context, Outcome
 from aerohumanoid.control.trajectory import Line, wrap_angle
@@ -17,6 +17,10 @@ SETTLE_YAW = math.radians(5.0)
 """rad, yaw error at which the target counts as reached."""
 SETTLE_SPEED = 0.1
 """m/s, the robot must also be nearly still to count as arrived."""
+MIN_HEIGHT = 0.35
+"""m, lowest target of the CoG frame: the soles clear the floor by ~7 cm."""
+WORKSPACE = 50.0
+"""m, bound on |x|, |y| and z of a target (a typo guard, not a geofence)."""
 
 
 class FlyArgs(Args):
@@ -30,6 +34,16 @@ class FlyArgs(Args):
                              json_schema_extra={"unit": "m"})
     hover: float = Field(0.0, ge=0, description="time to hover at the target once reached",
                          json_schema_extra={"unit": "s"})
+
+    @model_validator(mode="after")
+    def _in_the_workspace(self) -> FlyArgs:
+        x, y, z = self.to
+        if z < MIN_HEIGHT:
+            raise ValueError(f"'to': z = {z} m is below {MIN_HEIGHT} m, where the feet would hit the floor "
+                             "(the CoG frame is ~0.28 m up when standing; land with transform: {to: leg})")
+        if max(abs(x), abs(y)) > WORKSPACE or z > WORKSPACE:
+            raise ValueError(f"'to': {list(self.to)} is outside the ±{WORKSPACE} m workspace")
+        return self
 
 
 def current_reference(ctx: Context) -> tuple[np.ndarray, float]:

@@ -57,11 +57,16 @@ def cmd_validate(args: argparse.Namespace) -> int:
         if compiled is None:
             bad += 1
             continue
-        n = sum(1 for _ in compiled.mission.walk())
-        print(f"{file}: ok ({n} steps, mission '{compiled.mission.name}')")
+        m = compiled.mission
+        n = sum(1 for top in m.steps for _ in top.walk())
+        print(f"{file}: ok ({_count(n, 'step')}, mission '{m.name}')")
         for e in unimplemented(compiled.mission):
             print(f"{e.file}:{e.line}:{e.col}: note: {e.message}; 'run' will refuse it")
     return 2 if bad else 0
+
+
+def _count(n: int, noun: str) -> str:
+    return f"{n} {noun}" + ("" if n == 1 else "s")
 
 
 def _unwritable(path: Path) -> str | None:
@@ -120,7 +125,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         _err(f"the PyBullet worlds are not available ({e})")
         return 1
     console = Console(highlight=False, soft_wrap=True)
-    console.print(f"[bold]{mission.name}[/bold]: {len(mission.steps)} steps in world '{mission.world}'"
+    console.print(f"[bold]{mission.name}[/bold]: {_count(len(mission.steps), 'step')} in world '{mission.world}'"
                   f" (seed {args.seed})")
     try:
         from aerohumanoid.perception import load_calibration

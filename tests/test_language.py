@@ -308,3 +308,9 @@ def test_infinite_numbers_and_booleans_are_not_numbers():
     assert (3, 21) == got[0][:2] and "finite" in got[0][2]
     assert (4, 14) == got[1][:2] and "finite" in got[1][2]
     assert got[2][0] == 5 and "expected a number, got a boolean" in got[2][2]
+
+
+def test_fly_targets_below_the_standing_height_are_refused():
+    errs = text_errors("mission: x\nsteps:\n  - transform: {to: air}\n  - fly: {to: [0, 0, 0.1]}\n")
+    assert [(e.line, e.col) for e in errs] == [(4, 10)]
+    assert "below 0.35 m" in errs[0].message
