@@ -19,13 +19,14 @@ from pathlib import Path
 
 import numpy as np
 
+from aerohumanoid.control.params import load_robot_params
 from aerohumanoid.mission.cli import main
 from aerohumanoid.mission.logs import columns as col
 from aerohumanoid.mission.logs import in_state as state
 from aerohumanoid.mission.logs import read_rows
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
-WEIGHT = 3.343 * 9.80665
+WEIGHT = load_robot_params().weight
 
 
 def run(name: str, seed: int, out: Path) -> tuple[int, dict, list[dict[str, str]]]:

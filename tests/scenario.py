@@ -8,15 +8,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from aerohumanoid.control.model import build_model
+from aerohumanoid.control.params import load_robot_params
 from aerohumanoid.mission.cli import main
 from aerohumanoid.mission.logs import Rows, in_state, read_rows
 from aerohumanoid.mission.logs import columns as col
 
 MISSIONS = Path(__file__).resolve().parents[1] / "missions"
-WEIGHT = 3.343 * 9.80665
+_PARAMS = load_robot_params()
+_MODEL = build_model(_PARAMS)
+WEIGHT = _PARAMS.weight
 """N, the robot's weight without payload."""
-STAND_Z = 0.279
-"""m, the CoG frame's height when standing on the feet."""
+STAND_Z = float(-_MODEL.sole_corners(_MODEL.postures["leg"])[:, 2].min())
+"""m, the CoG frame's height when standing level on the feet (from the model)."""
 
 __all__ = ["MISSIONS", "STAND_Z", "WEIGHT", "assert_standing", "col", "in_state", "run_mission"]
 
@@ -28,13 +32,14 @@ def run_mission(file: Path, tmp_path: Path, *extra: str) -> tuple[int, dict, Row
     return rc, json.loads(report.read_text()), read_rows(log)
 
 
-def assert_standing(rows: Rows, weight: float = WEIGHT, min_share: float = 0.15) -> None:
-    """The last second: rotors off, each foot carries at least ``min_share`` of the weight and both
-    together all of it, upright, at standing height."""
+def assert_standing(rows: Rows, weight: float = WEIGHT, min_share: float = 0.15, weight_tol: float = 0.05,
+                    z_tol: float = 0.01) -> None:
+    """The last second: rotors off, each foot carries at least ``min_share`` of ``weight`` (N) and both
+    together all of it (within ``weight_tol``), upright, within ``z_tol`` m of standing height."""
     last = rows[-100:]
     assert all(r["flight_mode"] == "off" for r in last)
     feet = col(last, "true_contact_left", "true_contact_right")
     assert feet.min() > min_share * weight, feet.min(axis=0)
-    assert feet.sum(axis=1).mean() == pytest.approx(weight, rel=0.05)
+    assert feet.sum(axis=1).mean() == pytest.approx(weight, rel=weight_tol)
     assert np.abs(col(last, "roll", "pitch")).max() < 0.1
-    assert np.all(np.abs(col(last, "z") - STAND_Z) < 0.01)
+    assert np.all(np.abs(col(last, "z") - STAND_Z) < z_tol)

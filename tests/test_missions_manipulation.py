@@ -13,6 +13,7 @@ from typing import Any
 import numpy as np
 import pytest
 from rich.console import Console
+from scenario import assert_standing, col
 
 from aerohumanoid.mission.compiler import compile_mission
 from aerohumanoid.mission.language import load_mission
@@ -51,19 +52,9 @@ def _run(name: str, tmp_path: Path, seed: int, **sets: Any) -> tuple[dict, list[
     return json.loads(report_path.read_text()), rows, truth
 
 
-def _col(rows: list[dict[str, str]], *names: str) -> np.ndarray:
-    return np.array([[float(r[n]) for n in names] for r in rows])
-
-
 def _assert_standing(rows: list[dict[str, str]], weight: float) -> None:
-    """The last second: rotors off, both feet carry the weight, upright, at standing height."""
-    last = rows[-100:]
-    assert all(r["flight_mode"] == "off" for r in last)
-    feet = _col(last, "true_contact_left", "true_contact_right")
-    assert feet.min() > 0.15 * weight, feet.min(axis=0)
-    assert feet.sum(axis=1).mean() == pytest.approx(weight, rel=0.1)
-    assert np.abs(_col(last, "roll", "pitch")).max() < 0.1
-    assert np.all(np.abs(_col(last, "z") - 0.279) < 0.015)
+    """Standing on the feet at the end (scenario.assert_standing), the weight possibly with the plate."""
+    assert_standing(rows, weight, min_share=0.15, weight_tol=0.1, z_tol=0.015)
 
 
 def _step(report: dict, name: str) -> dict:
@@ -92,9 +83,9 @@ def test_place_on_wall_attaches_the_plate_at_the_marker(tmp_path: Path, marker, 
                                            ("search", "approach", "push", "hold", "release", "back_away")}
     hold = [r for r in place if r["state"] == "place/hold"]
     assert len(hold) >= 290  # 3 s of pressing
-    assert np.all(_col(hold, "true_contact_left", "true_contact_right") == 0)  # in the air while pressing
+    assert np.all(col(hold, "true_contact_left", "true_contact_right") == 0)  # in the air while pressing
     _assert_standing(rows, truth["weight"])
-    assert np.linalg.norm(_col(rows[-1:], "x", "y")[0]) < 0.1  # home
+    assert np.linalg.norm(col(rows[-1:], "x", "y")[0]) < 0.1  # home
 
 
 def test_marker_absent_search_times_out_and_lands_still_holding(tmp_path: Path) -> None:
@@ -119,7 +110,7 @@ def test_wall_missing_push_never_stalls_backs_away_and_lands(tmp_path: Path) -> 
     states = [r["state"] for r in rows]
     assert "place/push" in states and "place/back_away" in states and "place/hold" not in states
     # it backed away from where the wall should have been before landing
-    back = _col([r for r in rows if r["state"] == "place/back_away"], "x")[:, 0]
+    back = col([r for r in rows if r["state"] == "place/back_away"], "x")[:, 0]
     assert back[-1] < back[0] - 0.25
     assert truth["holding"] == "plate" and not truth["bonded"]
     _assert_standing(rows, truth["weight"])
@@ -135,7 +126,7 @@ def test_plate_out_of_reach_pick_fails_before_lifting(tmp_path: Path) -> None:
     np.testing.assert_allclose(plate[:3, 3], [0.45, 0.0, 0.189], atol=0.002)  # untouched
     assert truth["holding"] is None
     assert all(r["flight_mode"] == "off" for r in rows)  # never took off
-    feet = _col(rows[-50:], "true_contact_left", "true_contact_right")
+    feet = col(rows[-50:], "true_contact_left", "true_contact_right")
     assert feet.min() > 0.15 * truth["weight"]
 
 
@@ -146,7 +137,7 @@ def test_transport_carries_the_box_on_wheels_and_stands(tmp_path: Path) -> None:
     box = truth["objects"]["box"]
     assert truth["holding"] == "box"
     # the robot turned 90° and drove 1 m: the box went with it, held in front, off the floor
-    end = _col(rows[-1:], "x", "y", "yaw")[0]
+    end = col(rows[-1:], "x", "y", "yaw")[0]
     assert np.linalg.norm(end[:2] - [0.0, 1.0]) < 0.1
     assert abs(math.degrees(end[2]) - 90) < 8
     ahead = box[:2, 3] - end[:2]
@@ -155,5 +146,5 @@ def test_transport_carries_the_box_on_wheels_and_stands(tmp_path: Path) -> None:
     assert box[2, 3] > 0.11 + 0.02  # lifted clear of the floor (standing centre 0.11 m)
     wheels = [r for r in rows if r["mode"] == "wheel"]
     assert wheels and all(r["holding"] == "box" for r in wheels)
-    assert np.all(_col(wheels, "box_z")[:, 0] > 0.11 + 0.005)  # carried, never dragged
+    assert np.all(col(wheels, "box_z")[:, 0] > 0.11 + 0.005)  # carried, never dragged
     _assert_standing(rows, truth["weight"])
