@@ -50,6 +50,16 @@ Paper = dict[str, tuple[float, bool, float]]
 Clutch = dict[str, ClutchChoice]
 
 
+def _finite(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not math.isfinite(value):
+        raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Add ``design`` to the ``mission`` command's subparsers; sets ``func(args) -> int``."""
     p = subparsers.add_parser(
@@ -60,14 +70,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", metavar="PNG", help="write the feasible-torque figure to PNG")
     p.add_argument("--robot", metavar="FILE", help=f"robot parameter YAML (default: {DEFAULT_ROBOT_FILE.name})")
     p.add_argument("--points", type=int, default=361, help="theta grid points over [-pi/2, pi/2] (default 361)")
-    p.add_argument("--flat-tol", type=float, default=1e-3,
+    p.add_argument("--flat-tol", type=_finite, default=1e-3,
                    help="relative width tolerance under which the curve counts as flat (default 0.001)")
-    p.add_argument("--theta-fu", type=float, default=0.0, metavar="RAD",
+    p.add_argument("--theta-fu", type=_finite, default=0.0, metavar="RAD",
                    help="flight-unit pitch for the clutch analysis (default 0: level, the paper's optimum)")
-    p.add_argument("--wheel-toe-up", type=float, default=DEFAULT_TOE_UP, metavar="RAD",
+    p.add_argument("--wheel-toe-up", type=_finite, default=DEFAULT_TOE_UP, metavar="RAD",
                    help=f"toe-up pitch of the feet in wheel mode (default {DEFAULT_TOE_UP:.4f} = "
                         f"{math.degrees(DEFAULT_TOE_UP):.1f} deg, the transform behaviour's)")
-    p.add_argument("--wheel-tol", type=float, default=WHEEL_TOLERANCE, metavar="M",
+    p.add_argument("--wheel-tol", type=_finite, default=WHEEL_TOLERANCE, metavar="M",
                    help=f"CoG band around the wheel-contact segment (default {WHEEL_TOLERANCE} m)")
     p.add_argument("--clutch-points", type=int, default=361,
                    help="clutch-angle grid points over the clutch's range (default 361)")
@@ -116,9 +126,11 @@ def run(args: argparse.Namespace) -> int:
         st = evaluate(model, c.mode, angle, args.theta_fu, args.wheel_toe_up, args.wheel_tol, c.path_from)
         paper[mode] = (angle, st.valid, float(st.margin))
     if args.plot:
+        if Path(args.plot).is_dir():
+            return _fail(f"cannot write plot {args.plot}: it is a directory")
         try:
             plot(design, Path(args.plot), clutch)
-        except OSError as e:
+        except (OSError, ValueError) as e:  # ValueError: an image format matplotlib does not know
             return _fail(f"cannot write plot {args.plot}: {e}")
     if args.json:
         print(json.dumps(to_json(design, clutch, paper), indent=2))

@@ -31,6 +31,8 @@ OUTCOMES = ("succeeded", "failed", "timeout", "aborted")
 KEYWORD_TARGETS = ("next", "succeed", "fail", "abort")
 """``on`` targets that are not sibling names."""
 COMMON_KEYS = ("name", "timeout", "retry", "on")
+MAX_FILE_BYTES = 1 << 20
+"""A mission file larger than this is refused unread."""
 SEQUENCE = "sequence"
 RESERVED_NAMES = frozenset(OUTCOMES) | frozenset(KEYWORD_TARGETS) | {"fallback", "retry", SEQUENCE}
 """Step names that would clash with the compiled machine's own states and triggers."""
@@ -448,8 +450,14 @@ def load_mission(path: str | Path, overrides: Mapping[str, str] | None = None, *
 
     file = str(path)
     if text is None:
+        f = Path(path)
+        if f.exists() and not f.is_file():
+            raise MissionInvalid([MissionError("not a regular file (a mission is a YAML text file)", file)])
+        if f.is_file() and f.stat().st_size > MAX_FILE_BYTES:
+            raise MissionInvalid([MissionError(f"the file is larger than {MAX_FILE_BYTES // 1024} KiB: "
+                                               "not a mission", file)])
         try:
-            text = Path(path).read_text(encoding="utf-8")
+            text = f.read_text(encoding="utf-8")
         except OSError as e:
             raise MissionInvalid([MissionError(f"cannot read the file: {e.strerror or e}", file)]) from None
         except UnicodeDecodeError:

@@ -59,6 +59,8 @@ def plot_log(path: str | Path, out: str | Path | None = None) -> Path:
 
     data = read_log(path)
     out_path = Path(out) if out else Path(path).with_suffix(".png")
+    if out_path.is_dir():
+        raise LogError(f"cannot write {out_path}: it is a directory")
     t = data["t"]
     fig, axes = plt.subplots(5, 1, figsize=(10, 14), sharex=True)
     colors = ("tab:red", "tab:green", "tab:blue")

@@ -230,3 +230,9 @@ def test_usage_errors_exit_2(capsys):
     assert main(["--help"]) == 0
     out = capsys.readouterr().out
     assert "design" in out and "detect" in out
+
+
+def test_validate_refuses_devices_and_directories(tmp_path, capsys):
+    assert main(["validate", "/dev/zero", str(tmp_path)]) == 2
+    err = capsys.readouterr().err
+    assert err.count("not a regular file") == 2
