@@ -141,9 +141,14 @@ def wheel_contact_problem(ctx: Context) -> str | None:
     tilt = max(abs(s.rpy[0]), abs(s.rpy[1]))
     if tilt > MAX_TILT:
         return f"tilted {math.degrees(tilt):.0f}°"
-    clutch = clutch_angle(ctx, "wheel")
-    if abs(s.clutch_angle - clutch) > CLUTCH_TOLERANCE:
-        return f"clutch at {math.degrees(s.clutch_angle):.0f}°, not {math.degrees(clutch):.0f}°"
+    return _clutch_problem(ctx, "wheel")
+
+
+def _clutch_problem(ctx: Context, mode: str) -> str | None:
+    """Why the measured clutch angle is not ``mode``'s design angle, or None."""
+    measured, clutch = ctx.state.clutch_angle, clutch_angle(ctx, mode)
+    if abs(measured - clutch) > CLUTCH_TOLERANCE:
+        return f"clutch at {math.degrees(measured):.0f}°, not {math.degrees(clutch):.0f}°"
     return None
 
 
@@ -159,10 +164,7 @@ def _leg_contact_problem(ctx: Context) -> str | None:
     sole = ground.sole_tilt(robot.model, s.joints, s.rpy)
     if sole > FLAT_SOLE:
         return f"the soles are not flat (tilted {math.degrees(sole):.0f}°)"
-    clutch = clutch_angle(ctx, "leg")
-    if abs(s.clutch_angle - clutch) > CLUTCH_TOLERANCE:
-        return f"clutch at {math.degrees(s.clutch_angle):.0f}°, not {math.degrees(clutch):.0f}°"
-    return None
+    return _clutch_problem(ctx, "leg")
 
 
 class Transform(Behavior):
