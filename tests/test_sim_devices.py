@@ -75,3 +75,14 @@ def test_joint_torques_stay_within_the_servos(robot) -> None:
     torques = [s[3] for s in p.getJointStates(robot.body.id, idx, physicsClientId=robot.client)]
     assert max(abs(t) for t in torques) <= PARAMS.humanoid.leg_joint_torque + 1e-6
     assert max(abs(t) for t in torques) > 0.05  # they do carry the robot's weight
+
+
+def test_grippers_closed_on_nothing_report_nothing_held(robot) -> None:
+    """The 'holding' report is the grippers': fingers that close fully have nothing between them."""
+    robot.set_grippers(True)
+    for _ in range(100):
+        robot.step()
+    s = robot.state()
+    assert s.holding is None
+    assert s.joints["l_finger"] == pytest.approx(0.02, abs=1e-3)
+    assert s.joints["r_finger"] == pytest.approx(0.02, abs=1e-3)

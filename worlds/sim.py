@@ -35,6 +35,10 @@ SOLVER_ITERATIONS = 50
 """Fewer let the 26 position-controlled joints sag, and below 20 the standing robot falls."""
 JOINT_POSITION_GAIN = 0.3
 """PyBullet position-motor gain of the humanoid's servos (fraction of the error corrected per step)."""
+FINGER_CLOSED = 0.02
+"""m, finger travel when closed on nothing."""
+FINGER_STALL = 0.002
+"""m, a finger stopped this much short of closed is holding something."""
 SOLVER_RESIDUAL = 1e-4
 """Stop iterating once the constraint residual is below this (PyBullet's default 1e-7 costs 40 %)."""
 
@@ -162,6 +166,10 @@ class SimRobot:
         js = p.getJointStates(self.body.id, list(self._jidx.values()), physicsClientId=self.client)
         joints = {name: s[0] for name, s in zip(self._jidx, js, strict=True)}
         self._last_alphas = np.array([joints["rotor_1"], joints["rotor_2"], joints["rotor_3"]])
+        # what the grippers report: both fingers closed on something, i.e. stopped short of closing
+        # (their servo positions); the name is that of the object the hands are fixed to
+        stalled = all(joints[f] < FINGER_CLOSED - FINGER_STALL for f in ("l_finger", "r_finger"))
+        self.holding = self.holding if (self._grippers_closed and stalled) else None
         self._state = RobotState(
             t=self.time, position=m_pos, velocity=m_vel, rpy=m_rpy, omega=m_omega, joints=joints,
             foot_forces=self.force_sensors.measure(self._true_contact), mode=self.mode,
@@ -199,7 +207,8 @@ class SimRobot:
             raise KeyError(f"no such actuated joint(s): {', '.join(sorted(unknown))}")
 
     def set_grippers(self, closed: bool) -> None:
-        self.set_joint_targets({"l_finger": 0.02 if closed else 0.0, "r_finger": 0.02 if closed else 0.0})
+        travel = FINGER_CLOSED if closed else 0.0
+        self.set_joint_targets({"l_finger": travel, "r_finger": travel})
         self._grippers_closed = closed
         if not closed:  # the grasp constraint goes at release (DESIGN §5)
             self.grasp.release()
