@@ -39,6 +39,7 @@ from aerohumanoid.behaviors.fly import current_reference
 from aerohumanoid.behaviors.perceive import WorldMarker, look
 from aerohumanoid.behaviors.pick import WorldObject, world_object
 from aerohumanoid.control.arm_ik import DualArmIK, GripTarget
+from aerohumanoid.control.model import rotation
 from aerohumanoid.control.trajectory import wrap_angle
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
 from aerohumanoid.perception.stall import StallDetector, StallSettings
@@ -129,8 +130,8 @@ def face_centre(obj: WorldObject) -> np.ndarray:
 
 
 def _rz(yaw: float) -> np.ndarray:
-    c, s = math.cos(yaw), math.sin(yaw)
-    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+    """(3, 3) rotation by ``yaw`` rad about the world z."""
+    return rotation((0.0, 0.0, 1.0), yaw)
 
 
 class PlaceOnWall(Behavior):
