@@ -86,38 +86,46 @@ class TrackedObject:
         self._bias = np.asarray(bias, float)
         self._att_bias = rng.normal(0.0, sensing.attitude_bias, 3)
         self._delay = round(sensing.position_latency / dt)
-        self._queue: deque[np.ndarray] = deque()
+        self._noise = np.array([sensing.position_noise] * 3 + [sensing.attitude_noise] * 3)
+        """the standard deviations of one frame's draws: position (3,) m, then orientation (3,) rad."""
+        self._queue: deque[tuple[Any, Any, np.ndarray]] = deque(maxlen=self._delay + 1)
+        """the frames still in flight: (true position, true quaternion, the frame's draws (6,))."""
+        self._keys = tuple(f"{name}_{k}" for k in ("x", "y", "z", "roll", "pitch", "yaw"))
         self.sample()
 
     def true_pose(self) -> np.ndarray:
         """(4, 4) the object's pose in the world now (evaluation only)."""
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-        T = np.eye(4)
-        T[:3, :3] = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
-        T[:3, 3] = pos
-        return T
+        return _pose(pos, orn)
 
     def sample(self) -> None:
-        """Take this tick's measurement (called once per control tick by the simulation)."""
-        s = self._sensing
-        T = self.true_pose()
-        T[:3, 3] += self._bias + self._rng.normal(0.0, s.position_noise, 3)
-        rv = self._att_bias + self._rng.normal(0.0, s.attitude_noise, 3)
-        T[:3, :3] = _rotvec(rv) @ T[:3, :3]
-        self._queue.append(T)
-        while len(self._queue) > self._delay + 1:
-            self._queue.popleft()
+        """Take this tick's measurement (called once per control tick by the simulation). Only the true
+        pose and the frame's noise are kept: the measured pose is worked out when a behaviour asks for
+        it (:meth:`pose`), from the same numbers in the same order, so most ticks cost one read and
+        one draw (the draw keeps the shared generator's sequence as it would be without the laziness)."""
+        pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
+        self._queue.append((pos, orn, self._rng.normal(0.0, self._noise)))
 
     def pose(self) -> np.ndarray:
         """(4, 4) measured pose in the world frame (motion capture, ``position_latency`` old)."""
-        return self._queue[0].copy()
+        pos, orn, z = self._queue[0]
+        T = _pose(pos, orn)
+        T[:3, 3] += self._bias + z[:3]
+        T[:3, :3] = _rotvec(self._att_bias + z[3:]) @ T[:3, :3]
+        return T
 
     def telemetry(self) -> dict[str, float]:
         """Log columns ``<name>_x, _y, _z`` (m) and ``_roll, _pitch, _yaw`` (rad): the true pose."""
         pos, orn = p.getBasePositionAndOrientation(self.body, physicsClientId=self.client)
-        rpy = p.getEulerFromQuaternion(orn)
-        keys = [f"{self.name}_{k}" for k in ("x", "y", "z", "roll", "pitch", "yaw")]
-        return dict(zip(keys, map(float, (*pos, *rpy)), strict=True))
+        return dict(zip(self._keys, (*pos, *p.getEulerFromQuaternion(orn)), strict=True))
+
+
+def _pose(pos: Sequence[float], orn: Sequence[float]) -> np.ndarray:
+    """(4, 4) the pose of position ``pos`` (3,) m and quaternion ``orn`` (x, y, z, w)."""
+    T = np.eye(4)
+    T[:3, :3] = np.array(p.getMatrixFromQuaternion(orn)).reshape(3, 3)
+    T[:3, 3] = pos
+    return T
 
 
 def _rotvec(v: np.ndarray) -> np.ndarray:
