@@ -197,6 +197,7 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
         self._vel = np.zeros(3)
         self._reset = False
         self._seen: list[WorldMarker] = []
+        self._estimate: tuple[np.ndarray, np.ndarray] | None = None
         self._last_seen = -math.inf
         self._next_frame = 0.0
         self._turned = 0.0
@@ -251,14 +252,19 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
             return False
         self._seen = (self._seen + [seen[0]])[-ESTIMATE_FRAMES:]
         self._last_seen = self.elapsed
+        self._estimate = None  # the marker's estimate changes only with a new frame (:meth:`_marker`)
         return True
 
     def _marker(self) -> tuple[np.ndarray, np.ndarray]:
-        """(centre (3,) m, horizontal unit normal towards the robot (3,)) of the marker, world."""
-        m = np.mean([w.position for w in self._seen], axis=0)
-        n = np.mean([w.normal for w in self._seen], axis=0)
-        n[2] = 0.0
-        return m, n / np.linalg.norm(n)
+        """(centre (3,) m, horizontal unit normal towards the robot (3,)) of the marker, world: the
+        mean of the frames seen, worked out once per new frame (it is asked for every tick)."""
+        if self._estimate is None:
+            m = np.mean([w.position for w in self._seen], axis=0)
+            n = np.mean([w.normal for w in self._seen], axis=0)
+            n[2] = 0.0
+            self._estimate = m, n / np.linalg.norm(n)
+        m, n = self._estimate
+        return m.copy(), n.copy()
 
     def _track_object(self, ctx: Context) -> None:
         """Filter the object's face offset from the CoG (yaw frame) and its yaw relative to the robot."""
