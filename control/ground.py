@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 
-from aerohumanoid.control.model import RobotModel, rotation
+from aerohumanoid.control.model import FEET_AND_WHEELS, RobotModel, rotation
 from aerohumanoid.control.params import GRAVITY, RobotParams
 
 CONTACT_TARGET_FRACTION = 0.15
@@ -57,7 +57,8 @@ def sole_clearance(model: RobotModel, joints: dict[str, float], rpy: np.ndarray)
     means only the wheels can, ≈ 0 that the soles are down (wheels and sole bottom are level then)."""
     base = np.eye(4)
     base[:3, :3] = world_rotation(rpy)
-    return float(model.sole_corners(joints, base)[:, 2].min() - model.wheel_contacts(joints, base)[:, 2].min())
+    Ts = model.transforms_of(FEET_AND_WHEELS, joints, base)  # asked every tick on the wheels: only these chains
+    return float(model.sole_corners(joints, base, Ts)[:, 2].min() - model.wheel_contacts(joints, base, Ts)[:, 2].min())
 
 
 def sole_tilt(model: RobotModel, joints: dict[str, float], rpy: np.ndarray) -> float:

@@ -18,7 +18,7 @@ Sign conventions: pitch joints turn about +y, so a positive angle tips a link's 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from typing import Any, Literal
 
@@ -136,6 +136,8 @@ class RobotModel:
         self._frames_cache: list[tuple[dict[str, float], bytes | None, np.ndarray, np.ndarray]] = []
         """The last FRAMES_CACHED (q, base, R, P) of :meth:`frames`: the checks of one control tick
         ask for the same joints' frames several times (soles, wheels, CoG)."""
+        self._chains: dict[tuple[str, ...], tuple[int, ...]] = {}
+        """Link names → the indices of their chains from the base, in model order (:meth:`transforms_of`)."""
 
     @property
     def base(self) -> Link:
@@ -167,7 +169,9 @@ class RobotModel:
         del self._frames_cache[FRAMES_CACHED:]
         return R, P
 
-    def _frames(self, q: dict[str, float], base: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
+    def _frames(self, q: dict[str, float], base: np.ndarray | None, order: Iterable[int] | None = None
+                ) -> tuple[np.ndarray, np.ndarray]:
+        """Every link's frame, or (``order``: link indices, each after its parent) only those."""
         n = len(self.links)
         R = np.empty((n, 3, 3))
         P = np.empty((n, 3))
@@ -177,7 +181,7 @@ class RobotModel:
             base = np.asarray(base, float)
             R[0], P[0] = base[:3, :3], base[:3, 3]
         links, parent, origin, axis = self.links, self._parent, self._origin, self._axis
-        for i in range(1, n):
+        for i in range(1, n) if order is None else order:
             Rp = R[parent[i]]
             P[i] = P[parent[i]] + Rp @ origin[i]
             angle = q.get(links[i].name, 0.0)
@@ -198,6 +202,29 @@ class RobotModel:
         T = np.zeros((len(self.links), 4, 4))
         T[:, :3, :3], T[:, :3, 3], T[:, 3, 3] = R, P, 1.0
         return list(T)
+
+    def transforms_of(self, names: tuple[str, ...], q: dict[str, float], base: np.ndarray | None = None
+                      ) -> dict[int, np.ndarray]:
+        """Link index → (4, 4) pose of the links ``names`` only, as :meth:`link_transforms` gives them (the
+        same numbers): only their chains from the base are worked out, e.g. the feet and wheels (a dozen
+        links of 31) for a check made every tick (``ground.sole_clearance``). Not cached."""
+        order = self._chains.get(names)
+        if order is None:
+            links: set[int] = set()
+            for name in names:
+                i = self.index[name]
+                while i > 0 and i not in links:
+                    links.add(i)
+                    i = self._parent[i]
+            order = self._chains[names] = tuple(sorted(links))  # model order: a parent before its child
+        R, P = self._frames(q, base, order)
+        out = {}
+        for name in names:
+            i = self.index[name]
+            T = np.zeros((4, 4))
+            T[:3, :3], T[:3, 3], T[3, 3] = R[i], P[i], 1.0
+            out[i] = T
+        return out
 
     def cog(self, q: dict[str, float], base: np.ndarray | None = None, links: set[str] | None = None) -> np.ndarray:
         """(3,) m, centre of mass of all links (or of ``links``) in the frame of ``base``."""
@@ -240,10 +267,12 @@ class RobotModel:
         """(4, 4) pose of the left camera (OpenCV axes) in the frame ``base`` is given in."""
         return self.link_transforms(q, base)[self.index["head"]] @ self.camera_in_head()
 
-    def sole_corners(self, q: dict[str, float], base: np.ndarray | None = None) -> np.ndarray:
-        """(8, 3) m, the four sole corners of the left then the right foot."""
+    def sole_corners(self, q: dict[str, float], base: np.ndarray | None = None,
+                     transforms: Mapping[int, np.ndarray] | None = None) -> np.ndarray:
+        """(8, 3) m, the four sole corners of the left then the right foot (``transforms``: the links'
+        poses for these ``q`` and ``base``, if they are known: :meth:`transforms_of` :data:`FEET_AND_WHEELS`)."""
         g = self.geometry
-        Ts = self.link_transforms(q, base)
+        Ts = self.link_transforms(q, base) if transforms is None else transforms
         pts = []
         for side in ("l", "r"):
             T = Ts[self.index[f"{side}_foot"]]
@@ -253,9 +282,11 @@ class RobotModel:
                     pts.append((T @ p)[:3])
         return np.array(pts)
 
-    def wheel_contacts(self, q: dict[str, float], base: np.ndarray | None = None) -> np.ndarray:
-        """(4, 3) m, lowest points of the four heel wheels (their ground contacts when level)."""
-        Ts = self.link_transforms(q, base)
+    def wheel_contacts(self, q: dict[str, float], base: np.ndarray | None = None,
+                       transforms: Mapping[int, np.ndarray] | None = None) -> np.ndarray:
+        """(4, 3) m, lowest points of the four heel wheels (their ground contacts when level);
+        ``transforms`` as for :meth:`sole_corners`."""
+        Ts = self.link_transforms(q, base) if transforms is None else transforms
         r = self.params.humanoid.heel_height
         out = []
         for name in ("l_wheel_in", "l_wheel_out", "r_wheel_in", "r_wheel_out"):
@@ -264,6 +295,8 @@ class RobotModel:
         return np.array(out)
 
 
+FEET_AND_WHEELS = ("l_foot", "r_foot", "l_wheel_in", "l_wheel_out", "r_wheel_in", "r_wheel_out")
+"""The links :meth:`RobotModel.sole_corners` and :meth:`RobotModel.wheel_contacts` read."""
 FRAMES_CACHED = 4
 """How many recent (joints, base) results :meth:`RobotModel.frames` keeps."""
 

@@ -99,3 +99,22 @@ def test_frames_are_shared_by_value_and_never_through_a_callers_copy(model) -> N
     base[:3, 3] = (0.1, 0.0, 0.2)
     np.testing.assert_array_equal(model.frames(q, base)[1], model._frames(q, base)[1])
     np.testing.assert_allclose(model.frames(q, base)[1], P3 + (0.1, 0.0, 0.2))
+
+
+def test_transforms_of_some_links_are_those_of_all_links_to_the_bit(model) -> None:
+    """The feet-and-wheels shortcut of the every-tick sole check gives the numbers of the full pass."""
+    from aerohumanoid.control import ground
+    from aerohumanoid.control.model import FEET_AND_WHEELS
+
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q = {lk.name: float(rng.normal(0.0, 0.5)) for lk in model.links}
+        rpy = rng.normal(0.0, 0.3, 3)
+        base = np.eye(4)
+        base[:3, :3] = ground.world_rotation(rpy)
+        every = model.link_transforms(q, base)
+        some = model.transforms_of((*FEET_AND_WHEELS, "head"), q, base)
+        assert sorted(some) == sorted(model.index[n] for n in (*FEET_AND_WHEELS, "head"))
+        assert all(np.array_equal(T, every[i]) for i, T in some.items())
+        full = float(model.sole_corners(q, base)[:, 2].min() - model.wheel_contacts(q, base)[:, 2].min())
+        assert ground.sole_clearance(model, q, rpy) == full
