@@ -91,6 +91,8 @@ class TrackedObject:
         self._queue: deque[tuple[Any, Any, np.ndarray]] = deque(maxlen=self._delay + 1)
         """the frames still in flight: (true position, true quaternion, the frame's draws (6,))."""
         self._keys = tuple(f"{name}_{k}" for k in ("x", "y", "z", "roll", "pitch", "yaw"))
+        self._measured: tuple[tuple[Any, Any, np.ndarray], np.ndarray] | None = None
+        """(the frame at the head of the queue, its measured pose), once :meth:`pose` worked it out."""
         self.sample()
 
     def true_pose(self) -> np.ndarray:
@@ -107,12 +109,16 @@ class TrackedObject:
         self._queue.append((pos, orn, self._rng.normal(0.0, self._noise)))
 
     def pose(self) -> np.ndarray:
-        """(4, 4) measured pose in the world frame (motion capture, ``position_latency`` old)."""
-        pos, orn, z = self._queue[0]
-        T = _pose(pos, orn)
-        T[:3, 3] += self._bias + z[:3]
-        T[:3, :3] = _rotvec(self._att_bias + z[3:]) @ T[:3, :3]
-        return T
+        """(4, 4) measured pose in the world frame (motion capture, ``position_latency`` old); worked
+        out once per frame, however many times a tick asks."""
+        frame = self._queue[0]
+        if self._measured is None or self._measured[0] is not frame:
+            pos, orn, z = frame
+            T = _pose(pos, orn)
+            T[:3, 3] += self._bias + z[:3]
+            T[:3, :3] = _rotvec(self._att_bias + z[3:]) @ T[:3, :3]
+            self._measured = frame, T
+        return self._measured[1].copy()
 
     def telemetry(self) -> dict[str, float]:
         """Log columns ``<name>_x, _y, _z`` (m) and ``_roll, _pitch, _yaw`` (rad): the true pose."""
