@@ -238,3 +238,18 @@ def test_sensor_noise_is_gaussian_of_the_asked_spread():
     assert abs(out.std() - 2.0) < 0.05  # truncation to uint8 keeps the spread
     assert abs(out.mean() - 127.5) < 0.05  # and shifts the mean down by half a grey level, as before
     assert _noisy(np.zeros((4, 4, 3), np.uint8), 5.0, np.random.default_rng(0)).min() == 0  # clipped
+
+
+@pytest.mark.parametrize("std", [1.0, 2.0])
+def test_sensor_noise_adds_whole_grey_levels_with_the_gaussians_odds(std):
+    """Truncating grey + N(0, std²) to uint8 adds floor(n): each level k as often as Φ((k+1)/std) − Φ(k/std)."""
+    import math
+
+    from aerohumanoid.worlds.camera import _noisy
+
+    img = np.full((480, 640, 3), 128, np.uint8)
+    change = _noisy(img, std, np.random.default_rng(2)).astype(int) - 128
+    n = change.size
+    for k in range(-3, 3):
+        p_k = 0.5 * (math.erf((k + 1) / (std * math.sqrt(2.0))) - math.erf(k / (std * math.sqrt(2.0))))
+        assert abs((change == k).sum() - n * p_k) < 5.0 * math.sqrt(n * p_k * (1.0 - p_k)) + 1.0, k

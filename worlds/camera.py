@@ -46,7 +46,9 @@ Frames: ``T_world_left`` (4, 4) is the left camera's pose in the world in OpenCV
 from __future__ import annotations
 
 import contextlib
+import functools
 import importlib.util
+import math
 import os
 import sys
 from collections.abc import Iterator
@@ -381,13 +383,29 @@ def render_stereo(client_id: int, T_world_left: np.ndarray, calib: StereoCameraM
 
 
 def _noisy(img: np.ndarray, std: float, gen: np.random.Generator) -> np.ndarray:
-    """``img`` (uint8) plus Gaussian noise of ``std`` grey levels, clipped and truncated to uint8 (float32
-    draws: half the time of float64 ones on a 640×480 frame, the same distribution to the grey level)."""
-    out = gen.standard_normal(img.shape, dtype=np.float32)
-    out *= std
+    """``img`` (uint8) plus Gaussian noise of ``std`` grey levels, clipped and truncated to uint8.
+
+    Truncating ``img + n`` (``img`` whole) adds ``floor(n)``, so a pixel's change is a whole number of
+    grey levels, ``k`` with probability Φ((k + 1)/std) − Φ(k/std): it is drawn as such, one 16-bit draw
+    per pixel looked up in :func:`_noise_levels`, each level's probability to 2⁻¹⁶ (a 640×480 RGB frame:
+    ~3 ms, where drawing the normals and truncating took ~11)."""
+    levels = _noise_levels(float(std))
+    out = levels[gen.integers(0, 1 << 16, img.shape, dtype=np.uint16)]
     out += img
-    np.clip(out, 0.0, 255.0, out=out)
+    np.clip(out, 0, 255, out=out)
     return out.astype(np.uint8)
+
+
+@functools.lru_cache(maxsize=8)
+def _noise_levels(std: float) -> np.ndarray:
+    """(65536,) int16: ``floor(n)`` for n ~ N(0, std²) at the 65536 quantiles of a 16-bit draw, i.e. level
+    ``k`` repeated round(2¹⁶ Φ((k + 1)/std)) − round(2¹⁶ Φ(k/std)) times."""
+    top = int(math.ceil(8.0 * std)) + 1  # beyond 8 std no level has a 2⁻¹⁶ share
+    ks = np.arange(-top, top + 1)
+    below = np.array([0.5 * (1.0 + math.erf((k + 1) / (std * math.sqrt(2.0)))) for k in ks])  # P(n < k + 1)
+    counts = np.diff(np.concatenate([[0.0], np.round(below * (1 << 16))])).astype(np.int64)
+    counts[-1] += (1 << 16) - counts.sum()
+    return np.repeat(ks.astype(np.int16), counts)
 
 
 def look_at(eye: np.ndarray, target: np.ndarray, up: tuple[float, float, float] = (0.0, 0.0, 1.0)
