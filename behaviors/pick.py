@@ -119,7 +119,12 @@ def plan_grip(ik: DualArmIK, T_wb: np.ndarray, T_wo: np.ndarray, size: tuple[flo
     best: GripPlan | None = None
     worst_err = np.inf
     for z in np.linspace(0.0, max(top, 0.0), GRIP_HEIGHTS):
-        grasp = ik.solve(*targets(z, 0.0), torso, q0)
+        lt, rt = targets(z, 0.0)
+        short = ik.beyond_reach(lt, rt, torso)
+        if short > POSITION_TOL:  # no posture is within tolerance: the solve (~0.1 s) could only fail
+            worst_err = min(worst_err, short)
+            continue
+        grasp = ik.solve(lt, rt, torso, q0)
         if not grasp.ok(POSITION_TOL, CLOSING_TOL):
             worst_err = min(worst_err, grasp.position_error)
             continue
@@ -128,7 +133,6 @@ def plan_grip(ik: DualArmIK, T_wb: np.ndarray, T_wo: np.ndarray, size: tuple[flo
             path.append(ik.solve(*targets(z, float(back)), torso, path[-1].joints))
         pre = path[-1]
         approach = tuple(reversed(path[:-1]))
-        lt, rt = targets(z, 0.0)
         lifted = ik.solve(GripTarget(lt.position + inv[:3, :3] @ up * lift, lt.closing, lt.pointing),
                           GripTarget(rt.position + inv[:3, :3] @ up * lift, rt.closing, rt.pointing),
                           torso, grasp.joints)

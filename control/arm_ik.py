@@ -121,6 +121,16 @@ class ArmChain:
         self._close_local = close
         self._axes = [np.asarray(lk.axis, float) for lk in self._links]
         self._finger_local = transform((0.0, 0.0, 1.0), 0.0, self._finger.origin)  # gripper open
+        self.reach = float(sum(np.linalg.norm(lk.origin) for lk in self._links[1:])
+                           + np.linalg.norm(np.asarray(self._finger.origin, float) + self._pad))
+        """m, no posture puts the grip point farther than this from the shoulder joint (the links' lengths
+        from it to the grip point, summed: the triangle inequality)."""
+
+    def beyond_reach(self, target: GripTarget, torso_angle: float) -> float:
+        """m, how much farther ``target``'s grip point is from the shoulder joint than :attr:`reach`: a
+        lower bound of any solution's position error (≤ 0: it may be reachable)."""
+        shoulder = self.frames(np.zeros(5), torso_angle)[0][0][:3, 3]  # the first joint turns about it
+        return float(np.linalg.norm(np.asarray(target.position, float) - shoulder)) - self.reach
 
     def names_of(self, q: Mapping[str, float]) -> np.ndarray:
         """(5,) rad, this arm's joints from a joint dict (missing: 0)."""
@@ -211,6 +221,11 @@ class DualArmIK:
         q0 = q0 or {}
         return DualArmSolution(self.left.solve(left, torso_angle, self.left.names_of(q0) if q0 else None),
                                self.right.solve(right, torso_angle, self.right.names_of(q0) if q0 else None))
+
+    def beyond_reach(self, left: GripTarget, right: GripTarget, torso_angle: float) -> float:
+        """m, the larger of the two arms' :meth:`ArmChain.beyond_reach`: a lower bound of a dual solution's
+        ``position_error``."""
+        return max(self.left.beyond_reach(left, torso_angle), self.right.beyond_reach(right, torso_angle))
 
     def grips(self, q: Mapping[str, float], torso_angle: float) -> tuple[np.ndarray, np.ndarray]:
         """(left, right) grip points (3,) m, base frame, for joints ``q``."""

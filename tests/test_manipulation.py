@@ -56,6 +56,51 @@ def test_ik_reports_a_target_beyond_the_arm_as_unreachable() -> None:
     assert far.position_error > 0.1
 
 
+def test_no_posture_reaches_beyond_the_arms_reach() -> None:
+    """ArmChain.reach bounds the grip point's distance from the shoulder joint: no posture (limits or not)
+    goes past it, and a straight arm comes within a couple of mm of it."""
+    ik = DualArmIK(MODEL)
+    rng = np.random.default_rng(4)
+    for arm in (ik.left, ik.right):
+        over = [arm.beyond_reach(GripTarget(arm.grip(q, t)[0], np.array([1.0, 0.0, 0.0])), t)
+                for q, t in zip(rng.uniform(-np.pi, np.pi, (3000, 5)), rng.uniform(-0.6, 0.6, 3000), strict=True)]
+        assert max(over) <= 1e-12
+        assert max(over) > -0.005  # the bound is tight, not a loose guess
+
+
+def test_plan_grip_skips_only_the_heights_no_posture_can_reach(monkeypatch) -> None:
+    """A grip height whose targets are beyond reach is not solved; the plan is the one solving every
+    height gives, and an object far away fails without a single solve."""
+    from aerohumanoid.behaviors.pick import plan_grip
+
+    ik = DualArmIK(MODEL)
+    calls: list[int] = []
+    solve = DualArmIK.solve
+
+    def counted(self, *a, **k):
+        calls.append(1)
+        return solve(self, *a, **k)
+
+    monkeypatch.setattr(DualArmIK, "solve", counted)
+    box = np.eye(4)
+    box[:3, 3] = (0.17, 0.0, -0.2)  # low in front: the lower grip heights are beyond reach
+    size = (0.1, 0.14, 0.2)
+    skipping = plan_grip(ik, np.eye(4), box, size, TORSO, {}, 0.04)
+    solved_skipping = len(calls)
+    monkeypatch.setattr(DualArmIK, "beyond_reach", lambda self, *a: -np.inf)  # solve every height
+    calls.clear()
+    every = plan_grip(ik, np.eye(4), box, size, TORSO, {}, 0.04)
+    assert skipping[0] is not None and every[0] is not None
+    assert skipping[0].height == every[0].height and skipping[0].grasp.joints == every[0].grasp.joints
+    assert solved_skipping < len(calls)
+    monkeypatch.undo()
+    monkeypatch.setattr(DualArmIK, "solve", counted)
+    calls.clear()
+    box[:3, 3] = (0.6, 0.0, -0.1)
+    plan, why = plan_grip(ik, np.eye(4), box, size, TORSO, {}, 0.04)
+    assert plan is None and "out of reach" in why and not calls
+
+
 # ---------------------------------------------------------------- PyBullet: grasp and adhesive
 
 def _step(robot, seconds: float) -> None:
