@@ -59,6 +59,13 @@ step costs ~0.5× that at 50, and the hover RMS figures of seeds 0, 1 are the sa
 median of 25 interleaved blocks), hover and waypoints RMS and max figures of seeds 0, 1 the same to
 0.1 mm / 0.1 mrad (e.g. hover seed 0 [0.0006, 0.0005, 0.0047] m / [0.0078, 0.0104, 0.0016] rad both);
 3 saves nothing more (207 µs)."""
+WHEEL_SOLVER_ITERATIONS = 20
+"""Solver iterations on the wheels holding nothing: the legs hold one posture there while the rotors
+carry ~85 % of the weight (28 of 33 N), so they carry little. bench/bench_ground.py, seeds 0–2, 50 → 20:
+wheel speed 0.680 → 0.682 m/s, max pitch 0.027 → 0.026 rad, contact RMS 0.320 ± 0.019 → 0.323 ± 0.011
+N, the walk figures unchanged (the walk stays at SOLVER_ITERATIONS); wheel_drive's physics per tick
+−25 % (bench/bench_sim.py --mission missions/wheel_drive.yaml, 1172–1350 against 935–959 µs). 15 and 10
+raise the contact RMS to 0.329 and 0.338 N: not taken."""
 CONTACT_BREAKING_THRESHOLD: float | None = None
 """m, PyBullet's contactBreakingThreshold (None: its default 0.02; a Bullet global, whatever the client).
 Tried and left at the default: 0.005 makes a standing step ~1.5 % cheaper and walks 4 % slower (0.0417
@@ -441,7 +448,12 @@ class SimRobot:
         near = self._near_contact()
         substeps = self.substeps if near else min(self.substeps, self.air_substeps)
         # a held object hangs from the hands on constraints: it loads the joints, so the full count
-        iterations = SOLVER_ITERATIONS if near or self.grasp.held is not None else self.air_solver_iterations
+        if self.grasp.held is not None:
+            iterations = SOLVER_ITERATIONS
+        elif near:
+            iterations = WHEEL_SOLVER_ITERATIONS if self.mode is Mode.WHEEL else SOLVER_ITERATIONS
+        else:
+            iterations = self.air_solver_iterations
         if (substeps, iterations) != (self._active_substeps, self._active_iterations):
             p.setPhysicsEngineParameter(fixedTimeStep=self.dt / substeps, numSolverIterations=iterations,
                                         physicsClientId=cl)
