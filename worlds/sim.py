@@ -65,7 +65,10 @@ carry ~85 % of the weight (28 of 33 N), so they carry little. bench/bench_ground
 wheel speed 0.680 → 0.682 m/s, max pitch 0.027 → 0.026 rad, contact RMS 0.320 ± 0.019 → 0.323 ± 0.011
 N, the walk figures unchanged (the walk stays at SOLVER_ITERATIONS); wheel_drive's physics per tick
 −25 % (bench/bench_sim.py --mission missions/wheel_drive.yaml, 1172–1350 against 935–959 µs). 15 and 10
-raise the contact RMS to 0.329 and 0.338 N: not taken."""
+raise the contact RMS to 0.329 and 0.338 N: not taken. The legs' servos follow their goals as well:
+0.002° → 0.007° mean, 0.008° → 0.018° max error over the drive (wheel_drive seed 0). Holding an object
+keeps SOLVER_ITERATIONS: 20 there cut place_on_wall's physics ~18 % but let the plate drift in the
+hand 2.8–3.1 mm on average instead of 1.6–2.0 (seeds 0, 1; 10 iterations: 6 mm). Rejected."""
 CONTACT_BREAKING_THRESHOLD: float | None = None
 """m, PyBullet's contactBreakingThreshold (None: its default 0.02; a Bullet global, whatever the client).
 Tried and left at the default: 0.005 makes a standing step ~1.5 % cheaper and walks 4 % slower (0.0417
