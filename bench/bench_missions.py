@@ -33,7 +33,7 @@ def run_once(path: Path, seed: int, contact_rate_always: bool = False) -> dict:
     m = compiled.mission
     backend = create(m.world, m.world_params, m.robot, seed, False, camera=load_calibration())
     if contact_rate_always:
-        backend.air_substeps = backend.substeps
+        backend.air_substeps = backend.wheel_substeps = backend.substeps
     first: list[float] = []
 
     class FirstTick:

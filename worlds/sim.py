@@ -26,7 +26,8 @@ from aerohumanoid.worlds.faults import FaultInjector
 from aerohumanoid.worlds.grasp import GraspMonitor
 
 PHYSICS_SUBSTEPS = 2
-"""Physics steps per 100 Hz control tick while the robot touches or nears anything (200 Hz)."""
+"""Physics steps per 100 Hz control tick while the robot touches or nears anything (200 Hz), but for
+the wheels (WHEEL_SUBSTEPS)."""
 AIR_SUBSTEPS = 1
 """Physics steps per tick while nothing is within CONTACT_MARGIN of the robot: a free multibody
 under thrust integrates at 100 Hz with the same hover figures (bench/bench_sim.py compares them),
@@ -59,6 +60,14 @@ step costs ~0.5× that at 50, and the hover RMS figures of seeds 0, 1 are the sa
 median of 25 interleaved blocks), hover and waypoints RMS and max figures of seeds 0, 1 the same to
 0.1 mm / 0.1 mrad (e.g. hover seed 0 [0.0006, 0.0005, 0.0047] m / [0.0078, 0.0104, 0.0016] rad both);
 3 saves nothing more (207 µs)."""
+WHEEL_SUBSTEPS = 1
+"""Physics steps per tick on the wheels holding nothing (100 Hz). bench/bench_ground.py, seeds 0–5, 2 → 1
+substeps (both at WHEEL_SOLVER_ITERATIONS): wheel speed 0.682 → 0.687 m/s, max pitch 0.025 → 0.024 rad,
+contact RMS 0.341 ± 0.026 → 0.329 ± 0.017 N (at 50 iterations and 200 Hz: 0.681 m/s, 0.025 rad, 0.341
+± 0.031 N); the legs' servo error 0.007° → 0.025° mean, 0.076° max (wheel_drive seed 0); the scenario
+tests pass. wheel_drive's ticks 7.6–8.3 → 10.0–10.2× real time in CPU time (bench/bench_sim.py
+--mission missions/wheel_drive.yaml). The transforms onto and off the wheels stay at 200 Hz (the
+mode is ``wheel`` only once the robot is on them)."""
 WHEEL_SOLVER_ITERATIONS = 20
 """Solver iterations on the wheels holding nothing: the legs hold one posture there while the rotors
 carry ~85 % of the weight (28 of 33 N), so they carry little. bench/bench_ground.py, seeds 0–2, 50 → 20:
@@ -128,6 +137,8 @@ class SimRobot:
         self.substeps = substeps
         self.air_substeps = AIR_SUBSTEPS
         """Substeps while nothing is near (set it to ``substeps`` to step at the contact rate always)."""
+        self.wheel_substeps = WHEEL_SUBSTEPS
+        """Substeps on the wheels holding nothing (set it to ``substeps`` for the contact rate there too)."""
         self._active_substeps = substeps
         self.air_solver_iterations = AIR_SOLVER_ITERATIONS
         """Solver iterations while nothing is near (the joints carry no contact load)."""
@@ -450,11 +461,14 @@ class SimRobot:
         thrust_cmd = cmd[0] if self.setpoint.mode != FlightMode.OFF else [0.0, 0.0, 0.0]
         near = self._near_contact()
         substeps = self.substeps if near else min(self.substeps, self.air_substeps)
+        on_wheels = near and self.mode is Mode.WHEEL and self.grasp.held is None
+        if on_wheels:
+            substeps = min(substeps, self.wheel_substeps)
         # a held object hangs from the hands on constraints: it loads the joints, so the full count
         if self.grasp.held is not None:
             iterations = SOLVER_ITERATIONS
         elif near:
-            iterations = WHEEL_SOLVER_ITERATIONS if self.mode is Mode.WHEEL else SOLVER_ITERATIONS
+            iterations = WHEEL_SOLVER_ITERATIONS if on_wheels else SOLVER_ITERATIONS
         else:
             iterations = self.air_solver_iterations
         if (substeps, iterations) != (self._active_substeps, self._active_iterations):
