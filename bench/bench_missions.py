@@ -57,7 +57,7 @@ def main() -> None:
     ap.add_argument("missions", nargs="*", type=Path)
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--contact-rate-always", action="store_true",
-                    help="step physics at the contact rate in free flight too (to compare the figures)")
+                    help="step physics at the contact rate in free flight and on the wheels too (to compare)")
     args = ap.parse_args()
     paths = args.missions or sorted(p for p in (ROOT / "missions").glob("*.yaml") if not p.name.endswith(".test.yaml"))
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
