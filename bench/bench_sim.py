@@ -139,11 +139,12 @@ def mission_breakdown(path: Path) -> None:
     from rich.console import Console
 
     from aerohumanoid.mission import Runner, compile_mission, load_mission
+    from aerohumanoid.mission.api import mission_camera
     from aerohumanoid.worlds import create as create_world
 
     compiled = compile_mission(load_mission(path))
     m = compiled.mission
-    backend = create_world(m.world, m.world_params, m.robot, 0, False)
+    backend = create_world(m.world, m.world_params, m.robot, 0, False, camera=mission_camera(m))
     totals: dict[str, list[float]] = defaultdict(lambda: [0.0, 0])
     with tempfile.TemporaryDirectory() as tmp, timed_pieces(totals):
         result = Runner(compiled, backend, log_path=Path(tmp) / "log.csv", console=Console(file=io.StringIO())).run()

@@ -76,7 +76,7 @@ N, the walk figures unchanged (the walk stays at SOLVER_ITERATIONS); wheel_drive
 −25 % (bench/bench_sim.py --mission missions/wheel_drive.yaml, 1172–1350 against 935–959 µs). 15 and 10
 raise the contact RMS to 0.329 and 0.338 N: not taken. The legs' servos follow their goals as well:
 0.002° → 0.007° mean, 0.008° → 0.018° max error over the drive (wheel_drive seed 0). Holding an object
-keeps SOLVER_ITERATIONS: 20 there cut place_on_wall's physics ~18 % but let the plate drift in the
+keeps SOLVER_ITERATIONS: 20 there cut place_on_wall's physics 20–35 % but let the plate drift in the
 hand 2.8–3.1 mm on average instead of 1.6–2.0 (seeds 0, 1; 10 iterations: 6 mm). Rejected."""
 CONTACT_BREAKING_THRESHOLD: float | None = None
 """m, PyBullet's contactBreakingThreshold (None: its default 0.02; a Bullet global, whatever the client).
