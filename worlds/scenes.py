@@ -81,7 +81,6 @@ class TrackedObject:
         """m, full extents along the object's x, y, z."""
         self.mass = float(mass)
         """kg."""
-        self._sensing = sensing
         self._rng = rng
         self._bias = np.asarray(bias, float)
         self._att_bias = rng.normal(0.0, sensing.attitude_bias, 3)
