@@ -394,10 +394,20 @@ def command_of(argv: Sequence[str]) -> str | None:
     return next((a for a in argv if not a.startswith("-")), None)
 
 
+_BUILT: dict[tuple[str | None, tuple[tuple[str, str, str], ...]], argparse.ArgumentParser] = {}
+"""The parsers of ``build_parser(command, only=True)`` that import no other command's module, by
+(command, EXTERNAL): built once per process (about 3 ms each; the fuzzers call ``main`` a thousand
+times). Parsing does not change a parser (and no caller may); a parser that imported a command's
+module is built anew each time, since whether that import works is the call's to find out."""
+
+
 def build_parser(command: str | None = None, *, only: bool = False) -> argparse.ArgumentParser:
     """The ``mission`` parser. With ``only``, just ``command`` is defined in full and every other command
     is listed by name and help, so that no other command's module is imported (``mission --help``,
     ``mission run``: docs/architecture.md, "Start-up"); without, every command is defined."""
+    own = command is None or command in ("validate", "run", "graph", "behaviors", "schema", "plot")
+    if only and own and (command, EXTERNAL) in _BUILT:
+        return _BUILT[command, EXTERNAL]
 
     def full(name: str) -> bool:
         return not only or name == command
@@ -451,6 +461,8 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
         elif module not in done:  # a module may define several commands (sitl and stop)
             _register_external(sub, module, name)
             done.add(module)
+    if only and own:  # every other command only listed: nothing imported that could fail
+        _BUILT[command, EXTERNAL] = parser
     return parser
 
 

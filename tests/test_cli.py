@@ -496,6 +496,29 @@ def test_run_imports_only_what_the_run_uses(tmp_path):
     assert not [m for m in modules if m.startswith("aerohumanoid.") and m.endswith("_cli")]
 
 
+def test_a_parser_of_the_clis_own_commands_is_built_once_and_parses_each_call_afresh(tmp_path, capsys):
+    """``build_parser`` keeps the parsers that import no other command's module (the fuzzers call
+    ``main`` a thousand times); the one parser then parses every call on its own: nothing of one call's
+    arguments is left in the next."""
+    from aerohumanoid.mission import cli
+
+    assert cli.build_parser("validate", only=True) is cli.build_parser("validate", only=True)
+    assert cli.build_parser("run", only=True) is cli.build_parser("run", only=True)
+    assert cli.build_parser("sitl", only=True) is not cli.build_parser("sitl", only=True)  # imports robot_cli
+    assert cli.build_parser() is not cli.build_parser()
+    bad = write(tmp_path, "mission: x\nsteps: [{hop: {}}]\n", "bad.yaml")
+    assert main(["validate", str(FIX / "valid_min.yaml"), bad]) == 2
+    capsys.readouterr()
+    assert main(["validate", str(FIX / "valid_min.yaml")]) == 0
+    out = capsys.readouterr()
+    assert out.out.count(": ok (") == 1 and "bad.yaml" not in out.out + out.err
+    run = cli.build_parser("run", only=True)
+    first = run.parse_args(["run", "a.yaml", "--set", "x=1", "--seed", "3"])
+    second = run.parse_args(["run", "b.yaml"])
+    assert (first.file, first.set, first.seed) == ("a.yaml", ["x=1"], 3)
+    assert (second.file, second.set, second.seed) == ("b.yaml", None, 0)
+
+
 def test_a_command_whose_module_cannot_be_imported_says_so(monkeypatch, capsys):
     from aerohumanoid.mission import cli
 
