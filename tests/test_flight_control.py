@@ -48,6 +48,22 @@ def rotation_rpy(rpy: np.ndarray) -> np.ndarray:
     )
 
 
+_GRAVITY = np.array([0.0, 0.0, GRAVITY])
+_EYE = np.eye(3)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross`` of two 3-vectors or of the rows of two (n, 3): the same products and differences in
+    the same order, so the same bits, without its axis handling (which was most of the plant's time)."""
+    if a.ndim == 1 and b.ndim == 1:
+        a0, a1, a2 = a.tolist()
+        b0, b1, b2 = b.tolist()
+        return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+    a0, a1, a2 = a.T
+    b0, b1, b2 = b.T
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0]).T
+
+
 def rpy_of(R: np.ndarray) -> np.ndarray:
     return np.array([math.atan2(R[2, 1], R[2, 2]), -math.asin(max(-1.0, min(1.0, R[2, 0]))),
                      math.atan2(R[1, 0], R[0, 0])])
@@ -134,23 +150,25 @@ class Plant:
         h = dt / SUBSTEPS
         lag = 1.0 - math.exp(-h / fu.thrust_time_constant)
         max_da = fu.servo_speed * h
+        spin = fu.reaction_torque_ratio * self.spin[:, None]
         for _ in range(SUBSTEPS):
             self.thrusts += lag * (t_cmd - self.thrusts)
-            self.alphas += np.clip(a_cmd - self.alphas, -max_da, max_da)
+            self.alphas += np.minimum(np.maximum(a_cmd - self.alphas, -max_da), max_da)  # np.clip, cheaper
             forces = self.thrusts[:, None] * self.rotor_dirs()
             f_body = forces.sum(axis=0)
-            tau = np.cross(self.r_rotor, forces).sum(axis=0)
-            tau += (fu.reaction_torque_ratio * self.spin[:, None] * forces).sum(axis=0)
-            acc = (self.R @ f_body) / self.mass - np.array([0.0, 0.0, GRAVITY])
+            tau = _cross(self.r_rotor, forces).sum(axis=0)
+            tau += (spin * forces).sum(axis=0)
+            acc = (self.R @ f_body) / self.mass - _GRAVITY
             acc[2] += self.contact_force() / self.mass
-            w_dot = self.I_inv @ (tau - np.cross(self.w, self.inertia @ self.w))
+            w_dot = self.I_inv @ (tau - _cross(self.w, self.inertia @ self.w))
             self.w = self.w + h * w_dot
             self.v = self.v + h * acc
             self.p = self.p + h * self.v
-            angle = np.linalg.norm(self.w) * h
+            norm = math.sqrt(self.w @ self.w)
+            angle = norm * h
             if angle > 0.0:
-                k = _hat(self.w / np.linalg.norm(self.w))
-                self.R = self.R @ (np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k)
+                k = _hat(self.w / norm)
+                self.R = self.R @ (_EYE + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k)
         u, _, vt = np.linalg.svd(self.R)  # keep R orthonormal
         self.R = u @ vt
 
