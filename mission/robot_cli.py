@@ -6,6 +6,7 @@ import argparse
 import re
 import signal
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -29,6 +30,46 @@ def _key(text: str) -> str:
     return text
 
 
+_PARAM_KEY = re.compile(r"[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*")
+
+
+def world_params_of(world: str, pairs: Sequence[str]) -> tuple[dict[str, Any] | None, str | None]:
+    """The world parameters of ``--world-param KEY=VALUE`` pairs, checked by the world's model (what a
+    mission's ``world_params:`` would be): KEY a dot path into them (``marker.position``), VALUE one
+    YAML scalar or list read as a ``--set`` value is. (params, None), or (None, why not) in one line."""
+    from pydantic import ValidationError
+
+    from aerohumanoid.mission.yamlnodes import value_of
+    from aerohumanoid.worlds.registry import check_world
+
+    out: dict[str, Any] = {}
+    for pair in pairs:
+        key, sep, raw = pair.partition("=")
+        key = key.strip()
+        if not sep or not _PARAM_KEY.fullmatch(key):
+            return None, f"--world-param takes KEY=VALUE, KEY a dot path like marker.position (got {pair!r})"
+        value, problem = value_of(raw, f"--world-param {key}", 1, 1)
+        if problem is not None:
+            return None, f"--world-param {key}: {problem}"
+        *parents, leaf = key.split(".")
+        node = out
+        for name in parents:
+            node = node.setdefault(name, {})
+            if not isinstance(node, dict):
+                return None, f"--world-param {key}: {name} is given a value of its own by another --world-param"
+        if isinstance(node.get(leaf), dict):
+            return None, f"--world-param {key}: another --world-param sets keys inside it"
+        node[leaf] = value
+    try:
+        check_world(world, out)
+    except ValidationError as e:
+        first = e.errors()[0]
+        where = ".".join(str(part) for part in first["loc"])
+        more = f" (and {e.error_count() - 1} more)" if e.error_count() > 1 else ""
+        return None, f"--world-param: world {world!r}, {where}: {first['msg']}{more}"
+    return out or None, None
+
+
 def cmd_sitl(args: argparse.Namespace) -> int:
     try:
         from aerohumanoid.worlds.sitl.server import SitlOptions, serve
@@ -40,6 +81,10 @@ def cmd_sitl(args: argparse.Namespace) -> int:
     if args.world not in WORLD_PARAMS:
         _err(f"unknown world {args.world!r} (one of {', '.join(sorted(WORLD_PARAMS))})")
         return 2
+    world_params, problem = world_params_of(args.world, args.world_param or ())
+    if problem is not None:
+        _err(problem)
+        return 2
     if args.camera_fps is not None:
         import importlib.util
 
@@ -50,7 +95,8 @@ def cmd_sitl(args: argparse.Namespace) -> int:
             _err("--camera-fps needs the MJPEG server (aerohumanoid.worlds.mjpeg), which this install lacks")
             return 1
     host, port = args.listen
-    opts = SitlOptions(world=args.world, host=host, port=port, profile=Path(args.profile) if args.profile else None,
+    opts = SitlOptions(world=args.world, world_params=world_params, host=host, port=port,
+                       profile=Path(args.profile) if args.profile else None,
                        truth=Path(args.truth) if args.truth else None, seed=args.seed, signing_key=args.signing_key,
                        battery=args.battery, dead_servos=frozenset(args.dead_servo or ()),
                        untracked=frozenset(args.untracked or ()), duration=args.duration,
@@ -120,6 +166,8 @@ def robot_backend(file: str, mission: Any) -> Any:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("sitl", help="run a PyBullet world in real time as a robot on the robot's wire")
     p.add_argument("--world", default="flat", help="world name (default flat)")
+    p.add_argument("--world-param", action="append", metavar="KEY=VALUE",
+                   help="a world parameter, as in a mission's world_params (e.g. marker.position=[1.1,0,1.2])")
     p.add_argument("--listen", type=_listen, default=("127.0.0.1", 14550), metavar="udp:HOST:PORT",
                    help="the flight unit's MAVLink address (default udp:127.0.0.1:14550; port 0: any free)")
     p.add_argument("--profile", metavar="FILE", help="write the robot connection file for this SITL here")

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import time
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -76,13 +77,17 @@ def test_walk_over_the_wire(tmp_path):
     _standing(rows)
 
 
+MARKER = (1.0, 0.0, 1.2)
+"""m, the wall's marker in the place test: the shipped wall's 1.5 m nearer by 0.5 m (in-process the place
+step then takes 14 s of robot time, not 18.5; the robot lands 0.2 m beyond the plate's stand)."""
+
+
 def test_place_on_wall_over_the_wire(tmp_path):
     """Pick, take off, find the marker through the SITL's MJPEG camera (real renders, OpenCV detection),
     press the plate on the wall, land; judged on the SITL's truth. The robot file asks for the servos
-    to be freed at the end: they are, once the unit has disarmed on the ground."""
-    from aerohumanoid.worlds.shipped import MarkerSpec
-
-    with sitl(tmp_path, "--camera-fps", "3", world="wall") as s:
+    to be freed at the end: they are, once the unit has disarmed on the ground. The wall stands at
+    MARKER's x, nearer than the shipped 1.5 m: the flight to it is real time the test waits."""
+    with sitl(tmp_path, "--camera-fps", "3", "--world-param", f"marker.position={list(MARKER)}", world="wall") as s:
         doc = yaml.safe_load(s.profile.read_text())
         doc["servos"]["at_end"] = "free"
         robot = tmp_path / "robot-free.yaml"
@@ -97,7 +102,7 @@ def test_place_on_wall_over_the_wire(tmp_path):
     summary = s.summary()
     plate = summary["objects"]["plate"]
     face = np.array(plate["position"]) + np.array(plate["x_axis"]) * plate["size"][0] / 2
-    marker = np.array(MarkerSpec().position)
+    marker = np.array(MARKER)
     assert plate["on_wall"]  # the adhesive took it: pressed face-on
     assert np.linalg.norm(face[1:] - marker[1:]) < 0.03  # where the marker is (in-process: 3-6 mm)
     assert abs(face[0] - marker[0]) < 0.01  # on the wall's face
@@ -106,3 +111,21 @@ def test_place_on_wall_over_the_wire(tmp_path):
     held, freed = (next(t for t, e in summary["servo_events"] if e == k) for k in ("held", "free"))
     assert held < events["armed"] and freed > max(t for t, e in summary["events"] if e.startswith("disarmed"))
     assert summary["servo_commands_dropped"] == 0
+
+
+def test_world_params_set_the_sitls_world(tmp_path, capsys):
+    """``--world-param KEY=VALUE`` gives the SITL's world the parameters a mission's ``world_params:``
+    would (the place test above moves the wall with it); a bad one exits 2 before anything starts."""
+    for bad, said in [("marker.position=[1.0, 0.0]", "marker.position.2: Field required"),
+                      ("marker.colour=red", "marker.colour: Extra inputs are not permitted"),
+                      ("marker.id={a: 1}", "give a scalar or a list, not a mapping"),
+                      ("marker", "--world-param takes KEY=VALUE")]:
+        assert main(["sitl", "--world", "wall", "--world-param", bad, "--duration", "0"]) == 2
+        assert said in capsys.readouterr().err
+    truth = tmp_path / "truth.csv"
+    assert main(["sitl", "--world", "wall", "--world-param", "plate.position=[0.25, 0.05, 0.189]",
+                 "--world-param", "plate.size=[0.15, 0.13, 0.06]", "--listen", "udp:127.0.0.1:0", "--truth", str(truth),
+                 "--duration", "0.3"]) == 0
+    plate = json.loads(Path(str(truth) + ".json").read_text())["objects"]["plate"]
+    assert np.asarray(plate["position"]) == pytest.approx([0.25, 0.05, 0.189], abs=0.002)  # on its stand there
+    assert plate["size"] == [0.15, 0.13, 0.06]  # both keys into the one plate mapping
