@@ -158,9 +158,10 @@ def test_schema_and_validate_agree_on_the_corpus(validator, mission):
     disagree = []
     for what, data in corpus:
         refused = validate_errors(data)
-        by_schema = [e.message for e in validator.iter_errors(json.loads(json.dumps(data, allow_nan=True)))]
-        if not refused and by_schema:
-            disagree.append(f"{what}: schema refuses a valid mission: {by_schema[0][:200]}")
-        elif refused and not by_schema and not all(_INEXPRESSIBLE.search(m) for m in refused):
+        # the schema's first error, if any (iter_errors is lazy: the others are not needed)
+        by_schema = next(validator.iter_errors(json.loads(json.dumps(data, allow_nan=True))), None)
+        if not refused and by_schema is not None:
+            disagree.append(f"{what}: schema refuses a valid mission: {by_schema.message[:200]}")
+        elif refused and by_schema is None and not all(_INEXPRESSIBLE.search(m) for m in refused):
             disagree.append(f"{what}: schema accepts what validate refuses: {refused}")
     assert disagree == [], f"{len(disagree)} of {len(corpus)} disagree:\n" + "\n".join(disagree[:40])
