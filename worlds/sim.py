@@ -67,7 +67,10 @@ contact RMS 0.341 ± 0.026 → 0.329 ± 0.017 N (at 50 iterations and 200 Hz: 0.
 ± 0.031 N); the legs' servo error 0.007° → 0.025° mean, 0.076° max (wheel_drive seed 0); the scenario
 tests pass. wheel_drive's ticks 7.6–8.3 → 10.0–10.2× real time in CPU time (bench/bench_sim.py
 --mission missions/wheel_drive.yaml). The transforms onto and off the wheels stay at 200 Hz (the
-mode is ``wheel`` only once the robot is on them)."""
+mode is ``wheel`` only once the robot is on them). Holding an object keeps the contact rate: 1 substep
+there (50 iterations) made transport's ticks ~20 % cheaper, but seeds 0–2 drove with contact RMS 0.501,
+0.351, 0.321 against 0.370, 0.349, 0.366 N, top speed 0.397–0.415 against 0.379–0.388 m/s and the box
+shaking in the hands 1.5× as much per tick (0.035–0.049 against 0.024 mm). Rejected."""
 WHEEL_SOLVER_ITERATIONS = 20
 """Solver iterations on the wheels holding nothing: the legs hold one posture there while the rotors
 carry ~85 % of the weight (28 of 33 N), so they carry little. bench/bench_ground.py, seeds 0–2, 50 → 20:
