@@ -1,7 +1,7 @@
 """The manipulation missions' figures: placement error and the plate's pitch at contact over several
 marker placements, mission times and real-time factors (camera included).
 
-    python bench/bench_manipulation.py [--jobs 2] [--json out.json]
+    python bench/bench_manipulation.py [--jobs 2] [--seed 10] [--json out.json]
 
 Placement error and pitch are ground truth from the simulation (the plate's adhesive face centre to
 the marker centre; the face's pitch when the stall detector declared contact), not the robot's own
@@ -66,8 +66,9 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--json", type=Path)
+    ap.add_argument("--seed", type=int, default=10, help="the first placement's seed (the next ones count up)")
     args = ap.parse_args()
-    jobs = [("place_on_wall", 10 + i, {"marker_x": x, "marker_y": y, "marker_z": z, "cruise": round(z + 0.1, 2)})
+    jobs = [("place_on_wall", args.seed + i, {"marker_x": x, "marker_y": y, "marker_z": z, "cruise": round(z + 0.1, 2)})
             for i, (x, y, z) in enumerate(PLACEMENTS)]
     jobs += [("transport", 1, {}), ("transport", 2, {"box_x": 0.18, "box_y": -0.02, "turn": -60, "distance": 1.5})]
     with ProcessPoolExecutor(args.jobs) as pool:

@@ -141,6 +141,22 @@ def add_marker(client_id: int, dictionary: str, marker_id: int, size: float, pos
     return body
 
 
+def checker_floor(client_id: int, half: float, colours: tuple[tuple[int, int, int], tuple[int, int, int]]
+                  ) -> tuple[int, int]:
+    """(visual shape, texture) of a square z = 0 of half side ``half`` m in 1 m checker squares of
+    ``colours`` (RGB, (x + y even, odd)): one textured quad whose texture repeats every 2 m."""
+    png = _tmpdir() / "checker.png"
+    if not png.exists():
+        even, odd = (np.array(c, np.uint8) for c in colours)
+        texels = np.where(((np.indices((2, 2)).sum(0) % 2) == 0)[..., None], even, odd)  # row = v, col = u
+        cv2.imwrite(str(png), np.ascontiguousarray(texels[:, :, ::-1]))
+    h = float(half)  # the texture spans 2 m: uv runs 0 … h over the quad's 2 h
+    vis = p.createVisualShape(p.GEOM_MESH, vertices=[[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]],
+                              indices=[0, 1, 2, 0, 2, 3], uvs=[[0.0, 0.0], [h, 0.0], [h, h], [0.0, h]],
+                              normals=[[0.0, 0.0, 1.0]] * 4, rgbaColor=[1, 1, 1, 1], physicsClientId=client_id)
+    return vis, p.loadTexture(str(png), physicsClientId=client_id)
+
+
 _USER_KEY = "aruco_marker"
 """PyBullet user data of a marker body: '<dictionary> <id> <size m>' (see :func:`marker_info`)."""
 
@@ -166,4 +182,5 @@ def marker_corners_world(client_id: int, body: int, dictionary: str, size: float
     return local @ r.T + np.asarray(pos)
 
 
-__all__ = ["add_marker", "facing_quaternion", "marker_corners_world", "marker_info", "marker_texture", "plate_side"]
+__all__ = ["add_marker", "checker_floor", "facing_quaternion", "marker_corners_world", "marker_info", "marker_texture",
+           "plate_side"]

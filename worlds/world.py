@@ -16,17 +16,38 @@ from aerohumanoid.worlds.sim import SimRobot
 FLOOR_FRICTION = 0.8
 FLOOR_VISUAL = (50.0, 50.0, 0.001)
 """m, half extents of the floor's visual slab (EGL renderer only; its top is the plane z = 0)."""
+FLOOR_CHECKER = ((255, 255, 255), (173, 198, 255))
+"""RGB of the floor's 1 m checker squares, (x + y even, odd), as TinyRenderer draws its own plane."""
 
 
-def _floor(client: int) -> int:
+def _floor(client: int, camera: bool = False) -> int:
+    """The floor: an infinite plane to collide with. Its visual is a grey slab for EGL (whose plugin
+    crashes on a plane without a visual shape); with a camera on TinyRenderer, none (its plane made
+    clear, which TinyRenderer skips: the checker is drawn by :func:`_floor_checker` once the world
+    is built)."""
     shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
     visual = -1
-    if renderer_of(client).name == "egl":  # the EGL plugin crashes on a plane without a visual shape
+    if renderer_of(client).name == "egl":
         visual = p.createVisualShape(p.GEOM_BOX, halfExtents=FLOOR_VISUAL, visualFramePosition=[0, 0, -FLOOR_VISUAL[2]],
                                      rgbaColor=[0.94, 0.94, 0.94, 1.0], physicsClientId=client)
     floor = p.createMultiBody(0.0, shape, visual, physicsClientId=client)
+    if camera and visual == -1:
+        p.changeVisualShape(floor, -1, rgbaColor=[0, 0, 0, 0], physicsClientId=client)
     p.changeDynamics(floor, -1, lateralFriction=FLOOR_FRICTION, restitution=0.0, physicsClientId=client)
     return floor
+
+
+def _floor_checker(client: int) -> int:
+    """The floor's look on TinyRenderer, as its own plane draws it (FLOOR_CHECKER), in a body of its own
+    with no collision shape, made last: TinyRenderer draws bodies in the order they were made, and
+    the floor, mostly hidden behind what stands on it, costs little once they are in the depth buffer
+    (the plane drawn first cost a third of a marker box's render in the wall world)."""
+    from aerohumanoid.worlds.markers import checker_floor  # OpenCV: only with a camera
+
+    visual, texture = checker_floor(client, FLOOR_VISUAL[0], FLOOR_CHECKER)
+    body = p.createMultiBody(0.0, -1, visual, physicsClientId=client)
+    p.changeVisualShape(body, -1, textureUniqueId=texture, rgbaColor=[1, 1, 1, 1], physicsClientId=client)
+    return body
 
 
 def create(world: str, world_params: dict[str, Any] | None, params: RobotParams, seed: int = 0,
@@ -54,9 +75,11 @@ def create(world: str, world_params: dict[str, Any] | None, params: RobotParams,
         if gui:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=client)
             p.resetDebugVisualizerCamera(2.0, 40.0, -20.0, [0.0, 0.0, 0.5], physicsClientId=client)
-        floor = _floor(client)
+        floor = _floor(client, camera is not None and not gui)
         robot = SimRobot(client, params, seed=seed, floor_id=floor, visual=True, camera=camera)
         entry.build(robot, spec)
+        if camera is not None and not gui and renderer_of(client).name != "egl":
+            _floor_checker(client)
     except BaseException:
         with disconnecting(client):
             p.disconnect(physicsClientId=client)
