@@ -46,7 +46,11 @@ SOLVER_ITERATIONS = 50
 sphere wheels (bench/bench_ground.py, seeds 0–2): 40 iterations make a contact step ~12 % cheaper but
 walk 2.3 % slower (0.0427 ± 0.0007 against 0.0437 ± 0.0002 m/s, 0.286 against 0.292 m), 30 walk
 29 % slower (0.0312 m/s); the wheel figures did not move (contact RMS 0.319, 0.323 against 0.320 N).
-Rejected: the walk is where the joints carry the most load."""
+Rejected: the walk is where the joints carry the most load. PyBullet's other solvers, per standing step
+at 50 iterations (bench/bench_sim.py's body, median of 5 interleaved blocks): MLCP Dantzig 472 against
+548 µs, but bench/bench_ground.py seeds 0–2 walked 0.0425 ± 0.0011 against 0.0437 ± 0.0002 m/s, drove
+with contact RMS 0.469 against 0.330 N and failed one multimodal run of three: rejected. MLCP PGS (503
+µs) and pyramid friction (enableConeFriction=0, 528 µs) were not tried for fidelity."""
 JOINT_POSITION_GAIN = 0.3
 """PyBullet position-motor gain of the humanoid's servos (fraction of the error corrected per step)."""
 FINGER_CLOSED = 0.02
