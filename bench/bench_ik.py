@@ -1,10 +1,12 @@
-"""CPU time of one arm IK solve (control/arm_ik.py), against the np.cross / np.eye formulation it
-replaced, measured interleaved in the same run, and whether both give the same joints to the bit.
+"""CPU time of one arm IK solve (control/arm_ik.py), against the one-start-at-a-time solve it replaced
+(each start's damped least squares run on its own, one posture's residual at a time), measured interleaved
+in the same run, and whether both give the same joints to the bit.
 
     python bench/bench_ik.py [--repeats 7] [--targets 6]
 
-The targets are grip poses of random reachable arm configurations (seeded), half with a pointing
-direction, as ``pick`` and ``place_on_wall`` ask for them. CPU time (``time.process_time``).
+The targets are grip poses of random arm configurations (seeded), half with a pointing direction, as
+``pick`` and ``place_on_wall`` ask for them; a third of them out of reach, as pick's failing grip
+heights are. CPU time (``time.process_time``).
 """
 
 from __future__ import annotations
@@ -17,33 +19,64 @@ import time
 import numpy as np
 
 from aerohumanoid.control import arm_ik
-from aerohumanoid.control.arm_ik import ArmChain, GripTarget
-from aerohumanoid.control.model import build_model, rotation
+from aerohumanoid.control.arm_ik import ArmChain, ArmSolution, GripTarget
+from aerohumanoid.control.model import build_model
 from aerohumanoid.control.params import load_robot_params
 
 
+def _cross_t(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """(3, N) ``np.cross(a, b).T`` for rows (N, 3), written out as the replaced solve had it."""
+    out = np.empty((len(a), 3))
+    out[:, 0] = a[:, 1] * b[..., 2] - a[:, 2] * b[..., 1]
+    out[:, 1] = a[:, 2] * b[..., 0] - a[:, 0] * b[..., 2]
+    out[:, 2] = a[:, 0] * b[..., 1] - a[:, 1] * b[..., 0]
+    return out.T
+
+
 class ReferenceChain(ArmChain):
-    """The chain as it was before: every link transform an identity filled in (and, while it is timed,
-    np.cross for the Jacobian's cross products: :func:`reference_cross`)."""
+    """The solve as it was before: one start after another, one posture's residual at a time."""
 
-    def frames(self, q: np.ndarray, torso_angle: float) -> tuple[list[np.ndarray], np.ndarray]:
-        T = np.eye(4)
-        T[:3, 3] = self._torso.origin
-        T[:3, :3] = rotation(self._torso.axis, torso_angle)
-        out = []
-        for lk, angle in zip(self._links, q, strict=True):
-            local = np.eye(4)
-            local[:3, 3] = lk.origin
-            local[:3, :3] = rotation(lk.axis, float(angle))
-            T = T @ local
-            out.append(T)
-        local = np.eye(4)
-        local[:3, 3] = self._finger.origin
-        return out, T @ local
+    def _residual(self, q: np.ndarray, torso_angle: float, goal: tuple[np.ndarray, np.ndarray, np.ndarray | None]
+                  ) -> tuple[np.ndarray, np.ndarray]:
+        frames, F = self.frames(q, torso_angle)
+        R = F[:3, :3]
+        p, c = R @ self._pad + F[:3, 3], R @ self._close_local
+        axes = np.stack([Tj[:3, :3] @ z for Tj, z in zip(frames, self._axes, strict=True)])
+        origins = np.stack([Tj[:3, 3] for Tj in frames])
+        position, closing, pointing = goal
+        e = [arm_ik.W_POSITION * (position - p), arm_ik.W_CLOSING * (closing - c)]
+        J = [arm_ik.W_POSITION * _cross_t(axes, p - origins), arm_ik.W_CLOSING * _cross_t(axes, c)]
+        if pointing is not None:
+            a = -R[:, 2]
+            e.append(arm_ik.W_POINTING * (pointing - a))
+            J.append(arm_ik.W_POINTING * _cross_t(axes, a))
+        return np.concatenate(e), np.vstack(J)
 
-
-def reference_cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    return np.cross(a, b).T
+    def solve(self, target: GripTarget, torso_angle: float, q0: np.ndarray | None = None,
+              iterations: int = 150) -> ArmSolution:
+        starts = [np.zeros(5) if q0 is None else np.asarray(q0, float)]
+        starts += [np.array([-0.3, 0.0, 0.0, -0.6, 0.0]), np.array([-1.6, 0.0, 0.0, -0.2, 0.0]),
+                   np.array([-1.0, 0.0, 0.0, -0.8, -0.3])]
+        best: tuple[float, np.ndarray] | None = None
+        goal = self._goal(target)
+        damping = arm_ik.DAMPING**2 * np.eye(9 if target.pointing is not None else 6)
+        for q in starts:
+            q = np.clip(q.copy(), self.limits[:, 0], self.limits[:, 1])
+            for _ in range(iterations):
+                e, J = self._residual(q, torso_angle, goal)
+                dq = J.T @ np.linalg.solve(J @ J.T + damping, e)
+                q = np.clip(q + dq, self.limits[:, 0], self.limits[:, 1])
+                if np.linalg.norm(dq) < 1e-7:
+                    break
+            cost = float(np.linalg.norm(self._residual(q, torso_angle, goal)[0]))
+            if best is None or cost < best[0]:
+                best = (cost, q)
+        assert best is not None
+        p, c, _ = self.grip(best[1], torso_angle)
+        ct = np.asarray(target.closing, float) / np.linalg.norm(target.closing)
+        return ArmSolution(joints={n: float(v) for n, v in zip(self.names, best[1], strict=True)},
+                           position_error=float(np.linalg.norm(np.asarray(target.position, float) - p)),
+                           closing_error=float(np.arccos(np.clip(c @ ct, -1.0, 1.0))))
 
 
 def main() -> None:
@@ -60,18 +93,16 @@ def main() -> None:
     for i in range(args.targets):
         q = rng.uniform(arm.limits[:, 0], arm.limits[:, 1]) * 0.5
         grip, closing, pointing = arm.grip(q, 0.0)
-        targets.append(GripTarget(position=tuple(grip + 0.01), closing=tuple(closing),
+        reach = 0.2 if i % 3 == 2 else 0.01  # a third out of reach
+        targets.append(GripTarget(position=tuple(grip + reach), closing=tuple(closing),
                                   pointing=tuple(pointing) if i % 2 else None))
-    cross_now = arm_ik._cross_t
     ms: dict[str, list[float]] = {k: [] for k in chains}
     joints: dict[str, list[dict[str, float]]] = {}
     for _ in range(args.repeats):
         for name, chain in chains.items():
-            arm_ik._cross_t = reference_cross if name == "before" else cross_now
             t0 = time.process_time()
             sols = [chain.solve(t, 0.0) for t in targets]
             ms[name].append((time.process_time() - t0) / len(targets) * 1e3)
-            arm_ik._cross_t = cross_now
             joints[name] = [s.joints for s in sols]
     now, before = (statistics.median(ms[k]) for k in ("now", "before"))
     print(f"CPU ms per solve, median of {args.repeats}: now {now:.1f}, before {before:.1f} "

@@ -88,17 +88,15 @@ class DualArmSolution:
         return self.left.ok(position_tol, closing_tol) and self.right.ok(position_tol, closing_tol)
 
 
-def _cross_t(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """(3, N): ``np.cross(a, b).T`` for rows ``a`` (N, 3) and ``b`` (N, 3) or (3,), with the same
-    products and differences (so the same bits), without np.cross's axis handling, which cost ~80 µs
-    of each ~150 µs IK iteration."""
-    a0, a1, a2 = a[:, 0], a[:, 1], a[:, 2]
+_EYE3 = np.eye(3)
+
+
+def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """``np.cross(a, b)`` over the last axis of (…, 3) arrays (broadcast), with the same products and
+    differences, without np.cross's axis handling (most of its cost at these sizes)."""
+    a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    out = np.empty((len(a), 3))  # laid out as np.cross's result, so the Jacobian's BLAS calls sum alike
-    out[:, 0] = a1 * b2 - a2 * b1
-    out[:, 1] = a2 * b0 - a0 * b2
-    out[:, 2] = a0 * b1 - a1 * b0
-    return out.T
+    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
 
 
 class ArmChain:
@@ -120,6 +118,14 @@ class ArmChain:
         self._pad = close * FINGER_PAD + np.array([0.0, 0.0, -FINGER_PAD_DEPTH])
         self._close_local = close
         self._axes = [np.asarray(lk.axis, float) for lk in self._links]
+        axes = self._axes_array = np.array(self._axes)
+        x, y, z = axes.T
+        zero = np.zeros(5)
+        self._skew = np.stack([np.stack([zero, -z, y], 1), np.stack([z, zero, -x], 1), np.stack([-y, x, zero], 1)], 1)
+        """(5, 3, 3) each joint axis's cross-product matrix [k]×."""
+        self._outer = axes[:, :, None] * axes[:, None, :]
+        """(5, 3, 3) each joint axis's k kᵀ."""
+        self._origins = np.array([lk.origin for lk in self._links], float)
         self._finger_local = transform((0.0, 0.0, 1.0), 0.0, self._finger.origin)  # gripper open
         self.reach = float(sum(np.linalg.norm(lk.origin) for lk in self._links[1:])
                            + np.linalg.norm(np.asarray(self._finger.origin, float) + self._pad))
@@ -151,24 +157,6 @@ class ArmChain:
         R = F[:3, :3]
         return F[:3, :3] @ self._pad + F[:3, 3], R @ self._close_local, -R[:, 2]
 
-    def _residual(self, q: np.ndarray, torso_angle: float, goal: tuple[np.ndarray, np.ndarray, np.ndarray | None]
-                  ) -> tuple[np.ndarray, np.ndarray]:
-        """(weighted task error, its Jacobian) for ``goal`` = (position, unit closing, unit pointing)."""
-        frames, F = self.frames(q, torso_angle)
-        R = F[:3, :3]
-        p = R @ self._pad + F[:3, 3]
-        c = R @ self._close_local
-        axes = np.stack([Tj[:3, :3] @ z for Tj, z in zip(frames, self._axes, strict=True)])  # (5, 3)
-        origins = np.stack([Tj[:3, 3] for Tj in frames])
-        position, closing, pointing = goal
-        e = [W_POSITION * (position - p), W_CLOSING * (closing - c)]
-        J = [W_POSITION * _cross_t(axes, p - origins), W_CLOSING * _cross_t(axes, c)]
-        if pointing is not None:
-            a = -R[:, 2]
-            e.append(W_POINTING * (pointing - a))
-            J.append(W_POINTING * _cross_t(axes, a))
-        return np.concatenate(e), np.vstack(J)
-
     @staticmethod
     def _goal(target: GripTarget) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
         ct = np.asarray(target.closing, float)
@@ -176,29 +164,65 @@ class ArmChain:
         return (np.asarray(target.position, float), ct / np.linalg.norm(ct),
                 None if at is None else at / np.linalg.norm(at))
 
+    def _frames_batch(self, Q: np.ndarray, torso_angle: float) -> tuple[np.ndarray, np.ndarray]:  # noqa: N803
+        """(joint frames (n, 5, 4, 4), finger frames (n, 4, 4)) of n postures ``Q`` (n, 5) at once: every
+        link's rotation in one Rodrigues pass (c I + s [k]× + (1 − c) k kᵀ, which rounds as
+        :func:`~aerohumanoid.control.model.transform` does), then the chain's five products."""
+        c, s_ = np.cos(Q)[:, :, None, None], np.sin(Q)[:, :, None, None]
+        local = np.zeros((len(Q), 5, 4, 4))
+        local[:, :, :3, :3] = c * _EYE3 + s_ * self._skew + (1.0 - c) * self._outer
+        local[:, :, :3, 3] = self._origins
+        local[:, :, 3, 3] = 1.0
+        out = np.empty_like(local)
+        T = transform(self._torso.axis, torso_angle, self._torso.origin)
+        for j in range(5):
+            T = out[:, j] = T @ local[:, j]
+        return out, T @ self._finger_local
+
+    def _residual_batch(self, Q: np.ndarray, torso_angle: float,  # noqa: N803
+                        goal: tuple[np.ndarray, np.ndarray, np.ndarray | None]) -> tuple[np.ndarray, np.ndarray]:
+        """(weighted task errors (n, m), their Jacobians (n, m, 5)) of n postures ``Q`` (n, 5) for ``goal`` =
+        (position, unit closing, unit pointing or None)."""
+        frames, F = self._frames_batch(Q, torso_angle)
+        R = F[:, :3, :3]
+        p = R @ self._pad + F[:, :3, 3]  # (n, 3)
+        c = R @ self._close_local
+        axes = np.einsum("njab,jb->nja", frames[:, :, :3, :3], self._axes_array)  # (n, 5, 3) joint axes
+        origins = frames[:, :, :3, 3]
+        position, closing, pointing = goal
+        e = [W_POSITION * (position - p), W_CLOSING * (closing - c)]
+        J = [W_POSITION * _cross(axes, p[:, None, :] - origins), W_CLOSING * _cross(axes, c[:, None, :])]
+        if pointing is not None:
+            a = -R[:, :, 2]
+            e.append(W_POINTING * (pointing - a))
+            J.append(W_POINTING * _cross(axes, a[:, None, :]))
+        # J parts are (n, 5, 3): joint by task row; stacked to (n, m, 5)
+        return np.concatenate(e, axis=1), np.concatenate(J, axis=2).transpose(0, 2, 1)
+
     def solve(self, target: GripTarget, torso_angle: float, q0: np.ndarray | None = None,
               iterations: int = 150) -> ArmSolution:
-        """The joints (within limits) that best place the grip point at ``target``."""
+        """The joints (within limits) that best place the grip point at ``target``: damped least squares
+        from each start posture, all starts stepped together (one numpy pass per iteration, each start
+        stopping on its own), the lowest residual kept (the first of equals)."""
         starts = [np.zeros(5) if q0 is None else np.asarray(q0, float)]
         # arm down, arm forward, arm forward-down (shoulder pitch negative swings the arm forward)
         starts += [np.array([-0.3, 0.0, 0.0, -0.6, 0.0]), np.array([-1.6, 0.0, 0.0, -0.2, 0.0]),
                    np.array([-1.0, 0.0, 0.0, -0.8, -0.3])]
-        best: tuple[float, np.ndarray] | None = None
         goal = self._goal(target)
         damping = DAMPING**2 * np.eye(9 if target.pointing is not None else 6)
-        for q in starts:
-            q = np.clip(q.copy(), self.limits[:, 0], self.limits[:, 1])
-            for _ in range(iterations):
-                e, J = self._residual(q, torso_angle, goal)
-                dq = J.T @ np.linalg.solve(J @ J.T + damping, e)
-                q = np.clip(q + dq, self.limits[:, 0], self.limits[:, 1])
-                if np.linalg.norm(dq) < 1e-7:
-                    break
-            cost = float(np.linalg.norm(self._residual(q, torso_angle, goal)[0]))
-            if best is None or cost < best[0]:
-                best = (cost, q)
-        assert best is not None
-        q = best[1]
+        lo, hi = self.limits[:, 0], self.limits[:, 1]
+        Q = np.clip(np.array(starts), lo, hi)  # noqa: N806
+        active = np.arange(len(Q))
+        for _ in range(iterations):
+            e, J = self._residual_batch(Q[active], torso_angle, goal)
+            Jt = J.transpose(0, 2, 1)
+            dq = (Jt @ np.linalg.solve(J @ Jt + damping, e[:, :, None]))[:, :, 0]
+            Q[active] = np.clip(Q[active] + dq, lo, hi)
+            active = active[np.linalg.norm(dq, axis=1) >= 1e-7]
+            if not len(active):
+                break
+        costs = np.linalg.norm(self._residual_batch(Q, torso_angle, goal)[0], axis=1)
+        q = Q[int(np.argmin(costs))]
         p, c, _ = self.grip(q, torso_angle)
         ct = np.asarray(target.closing, float) / np.linalg.norm(target.closing)
         return ArmSolution(

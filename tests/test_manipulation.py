@@ -56,6 +56,21 @@ def test_ik_reports_a_target_beyond_the_arm_as_unreachable() -> None:
     assert far.position_error > 0.1
 
 
+def test_the_batched_chain_is_the_posture_by_posture_chain_to_the_bit() -> None:
+    """The solve steps all its starts in one numpy pass (ArmChain._frames_batch): each posture's frames
+    are those of ArmChain.frames, the same bits, so the solve's joints are those of one start at a time
+    (python bench/bench_ik.py compares the whole solve)."""
+    rng = np.random.default_rng(7)
+    for arm in DualArmIK(MODEL).left, DualArmIK(MODEL).right:
+        Q = rng.uniform(arm.limits[:, 0], arm.limits[:, 1], (6, 5))  # noqa: N806
+        for t in (0.0, TORSO):
+            frames, fingers = arm._frames_batch(Q, t)
+            for q, joint_frames, finger in zip(Q, frames, fingers, strict=True):
+                one, F = arm.frames(q, t)
+                np.testing.assert_array_equal(joint_frames, np.array(one))
+                np.testing.assert_array_equal(finger, F)
+
+
 def test_no_posture_reaches_beyond_the_arms_reach() -> None:
     """ArmChain.reach bounds the grip point's distance from the shoulder joint: no posture (limits or not)
     goes past it, and a straight arm comes within a couple of mm of it."""
