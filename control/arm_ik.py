@@ -117,8 +117,8 @@ class ArmChain:
         close = np.asarray(self._finger.axis, float)
         self._pad = close * FINGER_PAD + np.array([0.0, 0.0, -FINGER_PAD_DEPTH])
         self._close_local = close
-        self._axes = [np.asarray(lk.axis, float) for lk in self._links]
-        axes = self._axes_array = np.array(self._axes)
+        axes = self._axes = np.array([lk.axis for lk in self._links], float)
+        """(5, 3) the joints' axes, each in its link's frame."""
         x, y, z = axes.T
         zero = np.zeros(5)
         self._skew = np.stack([np.stack([zero, -z, y], 1), np.stack([z, zero, -x], 1), np.stack([-y, x, zero], 1)], 1)
@@ -187,7 +187,7 @@ class ArmChain:
         R = F[:, :3, :3]
         p = R @ self._pad + F[:, :3, 3]  # (n, 3)
         c = R @ self._close_local
-        axes = np.einsum("njab,jb->nja", frames[:, :, :3, :3], self._axes_array)  # (n, 5, 3) joint axes
+        axes = np.einsum("njab,jb->nja", frames[:, :, :3, :3], self._axes)  # (n, 5, 3) joint axes
         origins = frames[:, :, :3, 3]
         position, closing, pointing = goal
         e = [W_POSITION * (position - p), W_CLOSING * (closing - c)]
