@@ -20,18 +20,17 @@ FLOOR_CHECKER = ((255, 255, 255), (173, 198, 255))
 """RGB of the floor's 1 m checker squares, (x + y even, odd), as TinyRenderer draws its own plane."""
 
 
-def _floor(client: int, camera: bool = False) -> int:
+def _floor(client: int, clear: bool = False) -> int:
     """The floor: an infinite plane to collide with. Its visual is a grey slab for EGL (whose plugin
-    crashes on a plane without a visual shape); with a camera on TinyRenderer, none (its plane made
-    clear, which TinyRenderer skips: the checker is drawn by :func:`_floor_checker` once the world
-    is built)."""
+    crashes on a plane without a visual shape); ``clear``: none, the plane made clear, which
+    TinyRenderer skips (the checker is then drawn by :func:`_floor_checker` once the world is built)."""
     shape = p.createCollisionShape(p.GEOM_PLANE, physicsClientId=client)
     visual = -1
     if renderer_of(client).name == "egl":
         visual = p.createVisualShape(p.GEOM_BOX, halfExtents=FLOOR_VISUAL, visualFramePosition=[0, 0, -FLOOR_VISUAL[2]],
                                      rgbaColor=[0.94, 0.94, 0.94, 1.0], physicsClientId=client)
     floor = p.createMultiBody(0.0, shape, visual, physicsClientId=client)
-    if camera and visual == -1:
+    if clear and visual == -1:
         p.changeVisualShape(floor, -1, rgbaColor=[0, 0, 0, 0], physicsClientId=client)
     p.changeDynamics(floor, -1, lateralFriction=FLOOR_FRICTION, restitution=0.0, physicsClientId=client)
     return floor
@@ -75,10 +74,11 @@ def create(world: str, world_params: dict[str, Any] | None, params: RobotParams,
         if gui:
             p.configureDebugVisualizer(p.COV_ENABLE_GUI, 0, physicsClientId=client)
             p.resetDebugVisualizerCamera(2.0, 40.0, -20.0, [0.0, 0.0, 0.5], physicsClientId=client)
-        floor = _floor(client, camera is not None and not gui)
+        checker = camera is not None and not gui and renderer_of(client).name != "egl"  # TinyRenderer draws
+        floor = _floor(client, clear=checker)
         robot = SimRobot(client, params, seed=seed, floor_id=floor, visual=True, camera=camera)
         entry.build(robot, spec)
-        if camera is not None and not gui and renderer_of(client).name != "egl":
+        if checker:
             _floor_checker(client)
     except BaseException:
         with disconnecting(client):
