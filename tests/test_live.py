@@ -9,6 +9,7 @@ import io
 import json
 import struct
 import threading
+import time
 
 import pytest
 from rich.console import Console
@@ -122,8 +123,10 @@ def test_a_running_mission_streams_its_states_and_ticks(tmp_path):
                             _subscribe(ws, 2, telemetry_id)
                     if d["op"] == "status" and "Unknown channel" in d.get("message", "") and retries < 20:
                         # foxglove-sdk 0.30 may take a subscribe that follows an advertise at once before it
-                        # knows the channel for this client; a client tries again
+                        # knows the channel for this client; a client tries again, after a moment (at once,
+                        # all the retries once went by before the server knew it, on a loaded machine)
                         retries += 1
+                        time.sleep(0.005)
                         _subscribe(ws, 2, telemetry_id)
                     continue
                 assert msg[0] == 1  # message data: op, subscription id (u32), time (u64), payload
