@@ -253,3 +253,31 @@ def test_sensor_noise_adds_whole_grey_levels_with_the_gaussians_odds(std):
     for k in range(-3, 3):
         p_k = 0.5 * (math.erf((k + 1) / (std * math.sqrt(2.0))) - math.erf(k / (std * math.sqrt(2.0))))
         assert abs((change == k).sum() - n * p_k) < 5.0 * math.sqrt(n * p_k * (1.0 - p_k)) + 1.0, k
+
+
+def test_a_world_with_markers_leaves_no_files_even_when_its_process_skips_atexit(tmp_path):
+    """A sweep's forkserver worker ends in ``os._exit``: the marker, board and floor textures must be gone
+    by then (they were kept for the process's life and removed at exit, one folder left per worker)."""
+    import os
+    import subprocess
+    import sys
+    import textwrap
+
+    code = textwrap.dedent("""
+        import os
+        import numpy as np
+        import pybullet as p
+        from aerohumanoid.worlds.calib_views import add_board, chessboard_image
+        from aerohumanoid.worlds.markers import add_marker, checker_floor
+        cid = p.connect(p.DIRECT)
+        add_marker(cid, "DICT_4X4_50", 7, 0.10, (1.0, 0.0, 1.0))
+        add_board(cid, chessboard_image((4, 3)), 0.2, 0.15)
+        checker_floor(cid, 5.0, ((200, 200, 200), (100, 100, 100)))
+        print(sorted(os.listdir(os.environ["TMPDIR"])), flush=True)
+        os._exit(0)
+    """)
+    run = subprocess.run([sys.executable, "-c", code], env={**os.environ, "TMPDIR": str(tmp_path)},
+                         capture_output=True, text=True, timeout=120, check=False)
+    assert run.returncode == 0, run.stderr
+    assert run.stdout.strip().splitlines()[-1] == "[]"
+    assert list(tmp_path.iterdir()) == []

@@ -11,26 +11,11 @@ z out of the face (like the markers of :mod:`aerohumanoid.worlds.markers`).
 
 from __future__ import annotations
 
-import atexit
-import shutil
-import tempfile
-from pathlib import Path
-
 import cv2
 import numpy as np
 import pybullet as p
 
-from aerohumanoid.worlds.markers import QUAD_OBJ  # the same textured unit quad as the markers
-
-_TMP: Path | None = None
-
-
-def _tmpdir() -> Path:
-    global _TMP
-    if _TMP is None:
-        _TMP = Path(tempfile.mkdtemp(prefix="aerohumanoid_boards_"))
-        atexit.register(shutil.rmtree, _TMP, True)
-    return _TMP
+from aerohumanoid.worlds.markers import textured_quad  # the same textured unit quad as the markers
 
 
 def charuco_image(squares: tuple[int, int], dictionary: str, marker_ratio: float, square_px: int = 128,
@@ -56,19 +41,7 @@ def chessboard_image(squares: tuple[int, int], square_px: int = 128, margin_px: 
 
 def add_board(client_id: int, image: np.ndarray, width: float, height: float) -> int:
     """Body id of a static, visual-only board ``width`` × ``height`` m printed with ``image`` (RGB)."""
-    d = _tmpdir()
-    obj = d / "board_quad.obj"
-    if not obj.exists():
-        obj.write_text(QUAD_OBJ, encoding="ascii")
-    png = d / f"board_{len(list(d.glob('*.png')))}.png"
-    cv2.imwrite(str(png), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
-    vis = p.createVisualShape(p.GEOM_MESH, fileName=str(obj), meshScale=[width, height, 1.0],
-                              rgbaColor=[1, 1, 1, 1], physicsClientId=client_id)
-    body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
-                             basePosition=[0.0, 0.0, -10.0], physicsClientId=client_id)
-    tex = p.loadTexture(str(png), physicsClientId=client_id)
-    p.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1], physicsClientId=client_id)
-    return body
+    return textured_quad(client_id, image, width, height, (0.0, 0.0, -10.0))
 
 
 def _quaternion(r: np.ndarray) -> list[float]:

@@ -2,7 +2,7 @@
 
 The marker is a visual-only quad from a small OBJ file with explicit texture coordinates (a box's
 UV layout in PyBullet does not put a texture square on one face), written with its PNG texture to a
-temporary directory that is removed at exit.
+scratch directory (:func:`scratch`) that is removed as soon as PyBullet has read them.
 
 Marker frame (OpenCV ArUco): origin at the centre of the printed face, x to the marker's right,
 y up, z out of the face (towards a viewer who can read it). ``size`` is the side of the black
@@ -11,25 +11,24 @@ square, as in the calibration's ``marker_size``; the white margin adds ``quiet_z
 
 from __future__ import annotations
 
-import atexit
-import shutil
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import cv2
 import numpy as np
 import pybullet as p
 
-_TMP: Path | None = None
 
-
-def _tmpdir() -> Path:
-    global _TMP
-    if _TMP is None:
-        _TMP = Path(tempfile.mkdtemp(prefix="aerohumanoid_markers_"))
-        atexit.register(shutil.rmtree, _TMP, True)
-    return _TMP
+@contextmanager
+def scratch() -> Iterator[Path]:
+    """A directory for the files PyBullet reads once, when a shape or texture is made from them (it
+    keeps what it read, not the file), removed on leaving. Kept for the process's life, a folder per
+    process was left behind by every process that ends without running ``atexit``: a sweep's
+    forkserver worker (``os._exit``) or a killed one."""
+    with tempfile.TemporaryDirectory(prefix="aerohumanoid_") as d:
+        yield Path(d)
 
 
 def _dictionary(dictionary: str) -> cv2.aruco.Dictionary:
@@ -106,16 +105,22 @@ f 1/1/1 3/3/1 4/4/1
 """
 
 
-def _files(dictionary: str, marker_id: int, pixels: int, quiet_zone: int) -> tuple[Path, Path]:
-    d = _tmpdir()
-    obj = d / "marker_quad.obj"
-    if not obj.exists():
+def textured_quad(client_id: int, image: np.ndarray, width: float, height: float, position: Sequence[float],
+                  orientation_quat: Sequence[float] = (0.0, 0.0, 0.0, 1.0)) -> int:
+    """Body id of a static, visual-only quad ``width`` × ``height`` m facing its +z, printed with ``image``
+    ((H, W, 3) uint8 RGB, upright), its centre at ``position`` (3,) m in the world."""
+    with scratch() as d:
+        obj, png = d / "quad.obj", d / "texture.png"
         obj.write_text(QUAD_OBJ, encoding="ascii")
-    png = d / f"{dictionary}_{marker_id}_{pixels}_{quiet_zone}.png"
-    if not png.exists():
-        img = marker_texture(dictionary, marker_id, pixels, quiet_zone)
-        cv2.imwrite(str(png), cv2.cvtColor(img, cv2.COLOR_RGB2BGR))
-    return obj, png
+        cv2.imwrite(str(png), cv2.cvtColor(image, cv2.COLOR_RGB2BGR))
+        vis = p.createVisualShape(p.GEOM_MESH, fileName=str(obj), meshScale=[width, height, 1.0],
+                                  rgbaColor=[1, 1, 1, 1], physicsClientId=client_id)
+        body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
+                                 basePosition=list(position), baseOrientation=list(orientation_quat),
+                                 physicsClientId=client_id)
+        tex = p.loadTexture(str(png), physicsClientId=client_id)
+    p.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1], physicsClientId=client_id)
+    return body
 
 
 def add_marker(client_id: int, dictionary: str, marker_id: int, size: float, position: Sequence[float],
@@ -128,15 +133,9 @@ def add_marker(client_id: int, dictionary: str, marker_id: int, size: float, pos
     :func:`facing_quaternion`). To stick it on a wall, put the face ~1 mm in front of the wall's
     surface (it has no collision shape, so it never disturbs contact with the wall).
     """
-    obj, png = _files(dictionary, marker_id, pixels, quiet_zone)
     side = plate_side(dictionary, size, quiet_zone)
-    vis = p.createVisualShape(p.GEOM_MESH, fileName=str(obj), meshScale=[side, side, 1.0],
-                              rgbaColor=[1, 1, 1, 1], physicsClientId=client_id)
-    body = p.createMultiBody(baseMass=0.0, baseCollisionShapeIndex=-1, baseVisualShapeIndex=vis,
-                             basePosition=list(position), baseOrientation=list(orientation_quat),
-                             physicsClientId=client_id)
-    tex = p.loadTexture(str(png), physicsClientId=client_id)
-    p.changeVisualShape(body, -1, textureUniqueId=tex, rgbaColor=[1, 1, 1, 1], physicsClientId=client_id)
+    body = textured_quad(client_id, marker_texture(dictionary, marker_id, pixels, quiet_zone), side, side,
+                         position, orientation_quat)
     p.addUserData(body, _USER_KEY, f"{dictionary} {int(marker_id)} {float(size)!r}", physicsClientId=client_id)
     return body
 
@@ -145,16 +144,15 @@ def checker_floor(client_id: int, half: float, colours: tuple[tuple[int, int, in
                   ) -> tuple[int, int]:
     """(visual shape, texture) of a square z = 0 of half side ``half`` m in 1 m checker squares of
     ``colours`` (RGB, (x + y even, odd)): one textured quad whose texture repeats every 2 m."""
-    png = _tmpdir() / "checker.png"
-    if not png.exists():
-        even, odd = (np.array(c, np.uint8) for c in colours)
-        texels = np.where(((np.indices((2, 2)).sum(0) % 2) == 0)[..., None], even, odd)  # row = v, col = u
-        cv2.imwrite(str(png), np.ascontiguousarray(texels[:, :, ::-1]))
+    even, odd = (np.array(c, np.uint8) for c in colours)
+    texels = np.where(((np.indices((2, 2)).sum(0) % 2) == 0)[..., None], even, odd)  # row = v, col = u
     h = float(half)  # the texture spans 2 m: uv runs 0 … h over the quad's 2 h
     vis = p.createVisualShape(p.GEOM_MESH, vertices=[[-h, -h, 0.0], [h, -h, 0.0], [h, h, 0.0], [-h, h, 0.0]],
                               indices=[0, 1, 2, 0, 2, 3], uvs=[[0.0, 0.0], [h, 0.0], [h, h], [0.0, h]],
                               normals=[[0.0, 0.0, 1.0]] * 4, rgbaColor=[1, 1, 1, 1], physicsClientId=client_id)
-    return vis, p.loadTexture(str(png), physicsClientId=client_id)
+    with scratch() as d:
+        cv2.imwrite(str(d / "checker.png"), np.ascontiguousarray(texels[:, :, ::-1]))
+        return vis, p.loadTexture(str(d / "checker.png"), physicsClientId=client_id)
 
 
 _USER_KEY = "aruco_marker"
@@ -183,4 +181,4 @@ def marker_corners_world(client_id: int, body: int, dictionary: str, size: float
 
 
 __all__ = ["add_marker", "checker_floor", "facing_quaternion", "marker_corners_world", "marker_info", "marker_texture",
-           "plate_side"]
+           "plate_side", "scratch", "textured_quad"]
