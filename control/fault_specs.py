@@ -119,11 +119,20 @@ class CameraBlackout(_Spec):
     kind: Literal["camera_blackout"]
 
 
+class AdhesiveWeak(_Spec):
+    """The wall's adhesive holds at most ``hold`` N (default 0: it never takes); the plate is pressed on
+    as well as ever, and slides or falls off once let go."""
+
+    kind: Literal["adhesive_weak"]
+    hold: float = Field(0.0, ge=0, description="N the adhesive bond holds at most")
+
+
 FaultSpec = Annotated[ThrustLoss | JointLimp | JointStall | MocapDropout | MocapJump | ImuBias | MarkerOccluded
-                      | MarkerMoved | Gust | PayloadMass | CameraBlackout, Field(discriminator="kind")]
+                      | MarkerMoved | Gust | PayloadMass | CameraBlackout | AdhesiveWeak,
+                      Field(discriminator="kind")]
 FAULT_ADAPTER: TypeAdapter[Any] = TypeAdapter(FaultSpec)
 FAULT_KINDS: tuple[str, ...] = ("thrust_loss", "joint_limp", "joint_stall", "mocap_dropout", "mocap_jump",
                                 "imu_bias", "marker_occluded", "marker_moved", "gust", "payload_mass",
-                                "camera_blackout")
+                                "camera_blackout", "adhesive_weak")
 
 __all__ = ["FAULT_ADAPTER", "FAULT_KINDS", "FaultSpec"]

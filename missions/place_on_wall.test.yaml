@@ -28,3 +28,15 @@ scenarios:
       path: [place, fallback/safe_stop/settle]
       message: not seen
       standing: true
+  - name: adhesive_weak
+    description: >
+      The wall's adhesive holds only 0.2 N, less than the plate's weight: the plate is pressed on and
+      bonds, slides down the wall once let go, and the step's check by motion capture fails it; the
+      fallback lands the robot.
+    faults:
+      - {kind: adhesive_weak, hold: 0.2, on_enter: place}
+    expect:
+      outcome: failed
+      path: [place, fallback/safe_stop/settle]
+      message: slid or fell
+      standing: true

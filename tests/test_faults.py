@@ -104,6 +104,8 @@ def test_install_refuses_what_the_world_cannot_do(flat):
         flat.faults.install([{"kind": "camera_blackout"}])
     with pytest.raises(FaultError, match="no mass"):
         flat.faults.install([{"kind": "payload_mass", "error": -5.0}])
+    with pytest.raises(FaultError, match="no wall adhesive"):
+        flat.faults.install([{"kind": "adhesive_weak"}])
 
 
 def test_stalled_joint_ignores_its_command_and_limp_joint_its_servo(flat):

@@ -169,6 +169,23 @@ def test_the_wall_adhesive_takes_face_on_only() -> None:
         robot.close()
 
 
+@pytest.mark.parametrize("hold", [0.0, 0.2])
+def test_a_weak_adhesive_lets_the_plate_fall_however_it_is_pressed_on(hold: float) -> None:
+    """The ``adhesive_weak`` fault: 0 N never bonds; 0.2 N, under the plate's weight, bonds and slides."""
+    robot = create("wall", {"marker": {"position": [1.0, 0.0, 0.3]}}, PARAMS, seed=1, camera=load_calibration())
+    try:
+        robot.faults.install([{"kind": "adhesive_weak", "hold": hold}])
+        adhesive, plate = robot.scene["adhesive"], robot.world_objects["plate"]
+        _press(robot, plate, 0.0)  # face on: the adhesive takes it, if it can
+        assert (adhesive.bond is not None) == (hold > 0)
+        _step(robot, 1.0)
+        assert plate.true_pose()[2, 3] < 0.1
+        (fault,) = robot.faults.summary()
+        assert fault["evidence"]["bonded"] == (hold > 0) and fault["evidence"]["plate_height"][1] < 0.1
+    finally:
+        robot.close()
+
+
 def test_fix_in_place_does_not_move_either_body() -> None:
     client = p.connect(p.DIRECT)
     try:

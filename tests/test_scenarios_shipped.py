@@ -198,3 +198,14 @@ def test_occluded_marker_the_camera_saw_nothing():
 def test_camera_blackout_the_camera_saw_nothing():
     e = evidence(result("place_on_wall", "camera_blackout"))
     assert e["black_frames"] > 10
+
+
+@group("place_on_wall", "adhesive_weak")
+def test_weak_adhesive_the_plate_bonded_then_fell_to_the_floor():
+    r = result("place_on_wall", "adhesive_weak")
+    e = evidence(r)
+    start, end = e["plate_height"]
+    assert e["bonded"] and start > 1.0 and end < 0.1  # pressed on face-first, it bonded, and did not hold
+    held = [row for row in r.rows if row["state"].startswith("place/hold")]
+    assert held and min(float(row["plate_z"]) for row in held) > 1.1  # it fell after the release, not before
+    assert float(r.rows[-1]["plate_z"]) < 0.1

@@ -335,10 +335,41 @@ class _CameraBlackout(Fault):
         return {"black_frames": self._frames}
 
 
+class _AdhesiveWeak(Fault):
+    def check(self) -> None:
+        if self.robot.scene.get("adhesive") is None:
+            raise FaultError("this world has no wall adhesive")
+
+    def _set(self, hold: float) -> None:
+        adhesive = self.robot.scene["adhesive"]
+        adhesive.hold = hold
+        if adhesive.bond is not None:  # a bond made before the fault weakens with it
+            p.changeConstraint(adhesive.bond, maxForce=hold, physicsClientId=self.robot.client)
+
+    def start(self) -> None:
+        adhesive = self.robot.scene["adhesive"]
+        self._hold = adhesive.hold
+        self._set(self.spec.hold)
+        self._bonded = False
+        self._heights = [float(adhesive.plate.true_pose()[2, 3])] * 2  # the plate's centre: at the start, now
+
+    def stop(self) -> None:
+        self._set(self._hold)
+
+    def tick(self) -> None:
+        adhesive = self.robot.scene["adhesive"]
+        self._bonded = self._bonded or adhesive.bond is not None
+        self._heights[1] = float(adhesive.plate.true_pose()[2, 3])
+
+    def evidence(self) -> dict[str, Any]:
+        return {"bonded": self._bonded, "plate_height": [round(h, 4) for h in self._heights]}
+
+
 _MODELS: dict[str, type[Fault]] = {
     "thrust_loss": _ThrustLoss, "joint_limp": _Joint, "joint_stall": _Joint, "mocap_dropout": _MocapDropout,
     "mocap_jump": _MocapJump, "imu_bias": _ImuBias, "marker_occluded": _MarkerOccluded,
     "marker_moved": _MarkerMoved, "gust": _Gust, "payload_mass": _PayloadMass, "camera_blackout": _CameraBlackout,
+    "adhesive_weak": _AdhesiveWeak,
 }
 
 

@@ -160,6 +160,8 @@ class Adhesive:
         self.into = np.asarray(into_wall, float) / np.linalg.norm(into_wall)
         """(3,) unit normal pointing into the wall."""
         self.plate = plate
+        self.hold = ADHESIVE_HOLD
+        """N, what a bond made now holds (0: none is made; the ``adhesive_weak`` fault lowers it)."""
         self.bond: int | None = None
         self.bonded_at: float | None = None
 
@@ -170,7 +172,7 @@ class Adhesive:
         return T[:3, 3] + n * self.plate.size[0] / 2, n
 
     def update(self) -> None:
-        if self.bond is not None:
+        if self.bond is not None or self.hold <= 0.0:
             return
         contacts = p.getContactPoints(bodyA=self.plate.body, bodyB=self.wall, physicsClientId=self.client)
         if not contacts or sum(c[9] for c in contacts) < ADHESIVE_FORCE:
@@ -178,7 +180,7 @@ class Adhesive:
         centre, n = self.face()
         if n @ self.into < math.cos(ADHESIVE_ANGLE) or abs((centre - self.point) @ self.into) > ADHESIVE_GAP:
             return
-        self.bond = fix_in_place(self.client, self.wall, -1, self.plate.body, ADHESIVE_HOLD)
+        self.bond = fix_in_place(self.client, self.wall, -1, self.plate.body, self.hold)
 
 
 def track_object(robot: SimRobot, body: int, name: str, size: Sequence[float], mass: float) -> TrackedObject:
