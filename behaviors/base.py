@@ -19,6 +19,7 @@ from typing import TYPE_CHECKING, Any, ClassVar, Generic, Protocol, TypeVar
 import numpy as np
 from pydantic import BaseModel, ConfigDict, model_validator
 
+from aerohumanoid.behaviors.trail import Trail
 from aerohumanoid.control.model import RobotModel
 from aerohumanoid.control.params import RobotParams
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode, RobotState
@@ -118,6 +119,8 @@ class Context:
     world_objects: Mapping[str, Any] = field(default_factory=dict)
     """Object name → pose etc. as the world gives them (the paper gave object poses)."""
     messages: list[str] = field(default_factory=list)
+    trail: Trail = field(default_factory=Trail)
+    """Where the robot has stood and flown this run (the runner adds each tick; behaviors/trail.py)."""
 
     def say(self, msg: str) -> None:
         """Record a human-readable note (printed by the CLI, stored in the report)."""

@@ -1,7 +1,10 @@
 """``safe_stop``: the default fallback (``on_failure: safe``) — get the robot back on its feet, rotors off.
 
 First the ordinary way, exactly as a mission's own ``transform: {to: leg}`` step would do it:
-airborne, land on the feet; on wheels, stop and stand on the feet. On the feet with the rotors still
+airborne, land on the feet; on wheels, stop and stand on the feet. Airborne over ground the robot has
+not stood on this run (none of its ground track within :data:`KNOWN_GROUND`: below may be a barrier, a
+table, a stand), it first flies back along its own flight path, which is known to be clear, to above
+where it left the ground (**return**; behaviors/trail.py), and lands there. On the feet with the rotors still
 on (a takeoff or a posture change that failed on the ground), hand the weight to the feet and stop
 the rotors. On the feet with the rotors off: nothing to do.
 
@@ -23,6 +26,8 @@ With the rotors already off after a failure (the robot is down, unpowered), noth
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Outcome
@@ -43,6 +48,14 @@ STAND_UP_TIME = 3.0
 """s, longest the leg posture may take in the air before the landing starts anyway."""
 POSTURE_TOLERANCE = 0.05
 """rad, every leg joint this close to the leg posture: stood up."""
+KNOWN_GROUND = 0.15
+"""m, the robot lands where it is only if its ground track passed this close (horizontally)."""
+RETURN_SPEED = 0.3
+"""m/s along the way back."""
+RETURN_REACHED = 0.05
+"""m, the sensed position this close to the way back's end: back."""
+RETURN_SLACK = 10.0
+"""s the way back may take beyond its length at RETURN_SPEED before it fails."""
 
 
 class SafeStopArgs(Args):
@@ -105,6 +118,52 @@ class StandUp(Behavior[SafeStopArgs]):
         return None
 
 
+class Return(Behavior[SafeStopArgs]):
+    """Fly back along ``path`` ((x, y, z) m points, the robot's own flight reversed: :meth:`Trail.way_back`)
+    at :data:`RETURN_SPEED`, heading held; ``succeeded`` at its end, ``failed`` if that takes
+    :data:`RETURN_SLACK` s longer than it should."""
+
+    name = "safe_stop"
+    Args = SafeStopArgs
+    phases = ("return",)
+    outcomes = ENDS
+
+    def __init__(self, args: SafeStopArgs) -> None:
+        super().__init__(args)
+        self.path: list[tuple[float, float, float]] = []
+        """The way back, set before each start."""
+
+    def on_enter(self, ctx: Context) -> Outcome | None:
+        s = ctx.state
+        self._points = [np.array(s.position, float), *(np.array(q, float) for q in self.path)]
+        self._length = float(np.linalg.norm(np.diff(np.array(self._points), axis=0), axis=1).sum())
+        self._yaw = float(s.rpy[2])
+        self._ref, self._next = self._points[0].copy(), 1
+        ctx.robot.set_flight(pose_setpoint(self._ref, self._yaw))
+        return None
+
+    def tick(self, ctx: Context) -> Outcome | None:
+        step, vel = RETURN_SPEED * ctx.dt, np.zeros(3)
+        while self._next < len(self._points) and step > 0.0:
+            gap = self._points[self._next] - self._ref
+            d = float(np.linalg.norm(gap))
+            if d <= step:
+                self._ref, self._next, step = self._points[self._next].copy(), self._next + 1, step - d
+                continue
+            vel = gap / d * RETURN_SPEED
+            self._ref, step = self._ref + gap / d * step, 0.0
+        ctx.robot.set_flight(pose_setpoint(self._ref, self._yaw, vel))
+        off = float(np.linalg.norm(np.asarray(ctx.state.position) - self._points[-1]))
+        if self._next == len(self._points) and off < RETURN_REACHED:
+            return Outcome.SUCCEEDED
+        if self.elapsed > self._length / RETURN_SPEED + RETURN_SLACK:
+            return self.fail(f"not back along its path after {self.elapsed:.0f} s ({off:.2f} m from its end)")
+        return None
+
+    def pause(self, ctx: Context) -> None:
+        ctx.robot.set_flight(pose_setpoint(self._ref, self._yaw))
+
+
 class StandDown(Behavior[SafeStopArgs]):
     """Let the robot down where it is: the allowed upward acceleration ramps from what thrust gives
     now to 0 over :data:`~.transform_common.UNLOAD_TIME`, the rotors stop, then the stance is judged."""
@@ -141,7 +200,7 @@ class SafeStop(Behavior[SafeStopArgs]):
     Args = SafeStopArgs
     summary = ("Fallback: if airborne land on the feet, if on wheels stand on the feet, rotors off; "
                "escalates (wait for contact, stand up, land, let down) until the rotors are off.")
-    phases = (*Transform.phases, "wait_contact", "stand_up", "land", "touchdown", "stand_down")
+    phases = (*Transform.phases, "return", "wait_contact", "stand_up", "land", "touchdown", "stand_down")
     outcomes = ENDS
 
     @classmethod
@@ -155,10 +214,11 @@ class SafeStop(Behavior[SafeStopArgs]):
         self._stand_up = StandUp(args)
         self._land = Land(TransformArgs(to="leg"))
         self._stand_down = StandDown(args)
+        self._return = Return(args)
         self._stage: Behavior | None = None
 
     def setup(self, ctx: Context) -> None:
-        for stage in (self._transform, self._wait, self._stand_up, self._land, self._stand_down):
+        for stage in (self._transform, self._return, self._wait, self._stand_up, self._land, self._stand_down):
             stage.setup(ctx)
 
     def on_enter(self, ctx: Context) -> Outcome | None:
@@ -166,6 +226,14 @@ class SafeStop(Behavior[SafeStopArgs]):
         self._retried = False
         self._history: list[str] = []
         mode = ctx.state.mode
+        x, y = (float(v) for v in ctx.state.position[:2])
+        way_back = ctx.trail.way_back() if mode == Mode.AIR else []
+        if way_back and ctx.trail.ground and not ctx.trail.stood_near(x, y, KNOWN_GROUND):
+            hx, hy, _ = way_back[-1]
+            ctx.say(f"safe stop: in air mode over ground it has not stood on; flying back along its path to "
+                    f"where it left the ground ({math.hypot(hx - x, hy - y):.2f} m away), then landing on the feet")
+            self._return.path = way_back
+            return self._begin(ctx, self._return)
         if mode in (Mode.AIR, Mode.WHEEL):
             what = "landing on the feet" if mode == Mode.AIR else "stopping and standing on the feet"
             ctx.say(f"safe stop: in {mode.value} mode, {what}")
@@ -208,6 +276,10 @@ class SafeStop(Behavior[SafeStopArgs]):
         assert stage is not None
         if stage is self._stand_up:
             return self._begin(ctx, self._land)
+        if stage is self._return:  # back above where it stood, or not: land on the feet the ordinary way
+            if outcome is Outcome.SUCCEEDED:
+                return self._begin(ctx, self._transform)
+            return self._escalate(ctx, stage.message or outcome.value, self._transform)
         if outcome is Outcome.SUCCEEDED:
             if stage is self._wait:
                 return self._escalate(ctx, "the wheels touch steadily again", self._transform)
@@ -228,7 +300,8 @@ class SafeStop(Behavior[SafeStopArgs]):
         return Outcome.FAILED
 
     def _escalate(self, ctx: Context, why: str, stage: Behavior) -> Outcome | None:
-        what = {self._wait: "waiting for steady wheel contact", self._transform: "standing on the feet again",
+        what = {self._wait: "waiting for steady wheel contact",
+                self._transform: "landing where it is" if self._stage is self._return else "standing on the feet again",
                 self._stand_up: "standing up in the air to land on the feet",
                 self._stand_down: "letting the robot down and stopping the rotors"}[stage]
         ctx.say(f"safe stop: {why}; {what}")

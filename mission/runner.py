@@ -197,6 +197,8 @@ class Runner:
             self._tick_steps()
         try:
             self.backend.step()
+            s = self.backend.state()
+            self.ctx.trail.add(s.mode, s.position)
         except KeyboardInterrupt:
             raise
         except Exception as e:  # the simulation or the link broke: nothing more can be commanded

@@ -71,3 +71,37 @@ def test_fallback_stands_up_and_lands_when_contact_never_settles(tmp_path: Path,
     flying = [r for r in rows if r["state"] == "fallback/safe_stop/stand_up"]
     assert max(float(r["z"]) for r in flying) > float(flying[0]["z"]) + 0.03  # it rose clear of the stand
     _assert_safe(report, rows)
+
+
+OVER_THE_BARRIER = """\
+mission: over_the_barrier
+world: barrier
+world_params: {position: [1.0, 0.0], height: 0.4}
+steps:
+  - transform: {to: air, height: 0.9}
+    timeout: 20
+  - fly: {to: [1.0, 0.0, 0.9], speed: 0.4}
+    timeout: 20
+  - wait: {seconds: 5.0}
+    timeout: 0.5
+"""
+
+
+def test_a_failure_above_the_barrier_flies_back_the_way_it_came_and_lands_where_it_took_off(tmp_path: Path) -> None:
+    """A step fails with the robot 0.5 m above a 0.4 m barrier 0.1 m thick, ground it never stood on. The
+    fallback must not land there (it came down on the barrier's top and was left perched on it, rotors
+    off, heels on no floor): it flies back along its path and lands on the feet where it took off."""
+    file = tmp_path / "over_the_barrier.yaml"
+    file.write_text(OVER_THE_BARRIER)
+    rc, report, rows = run_mission(file, tmp_path)
+    assert rc == 1 and report["steps"][2]["outcome"] == "timeout"
+    safe_stop = next(s for s in report["steps"] if s["name"] == "fallback/safe_stop")
+    assert safe_stop["outcome"] == "succeeded", safe_stop["message"]
+    back = [r for r in rows if r["state"] == "fallback/safe_stop/return"]
+    assert float(back[0]["x"]) > 0.95  # it failed above the barrier
+    over = [r for r in back if 0.8 < float(r["x"]) < 1.2]  # the way back stays at the height it came by
+    assert min(float(r["z"]) for r in over) > 0.85
+    landing = rows[rows.index(back[-1]) + 1:]
+    assert max(abs(float(r["x"])) for r in landing) < 0.1  # landed where it took off, not on the barrier
+    assert_standing(rows, WEIGHT, min_share=0.15, weight_tol=0.1, z_tol=0.015)
+    assert col(rows[-50:], "thrust_1", "thrust_2", "thrust_3").max() < 1e-3
