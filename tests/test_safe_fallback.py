@@ -89,8 +89,8 @@ steps:
 
 def test_a_failure_above_the_barrier_flies_back_the_way_it_came_and_lands_where_it_took_off(tmp_path: Path) -> None:
     """A step fails with the robot 0.5 m above a 0.4 m barrier 0.1 m thick, ground it never stood on. The
-    fallback must not land there (it came down on the barrier's top and was left perched on it, rotors
-    off, heels on no floor): it flies back along its path and lands on the feet where it took off."""
+    fallback must not land there (it came down on the barrier's top and stopped its rotors perched on
+    it): it flies back along its path and lands on the feet where it took off."""
     file = tmp_path / "over_the_barrier.yaml"
     file.write_text(OVER_THE_BARRIER)
     rc, report, rows = run_mission(file, tmp_path)

@@ -303,16 +303,18 @@ class SimRobot:
         return near
 
     def _contact_forces(self) -> tuple[float, float]:
-        """N, true normal force on each foot (sole and wheels) from the floor."""
+        """N, the true load on each foot (sole and wheels): the upward part of each contact force on it,
+        from whatever it stands on (the floor, a barrier's top, a stand's). The heel sensors are load
+        cells: they feel what holds the foot up, not what it is, and not a toe pushed sideways."""
         left, right = self._foot_links["l"], self._foot_links["r"]
         fl = fr = 0.0
-        floor = self.floor_id
+        me = self.body.id
         for c in self._contacts:
-            if c[2] == floor:
+            if c[2] != me and (up := c[9] * c[7][2]) > 0.0:  # normal force × the normal's z (on the robot)
                 if c[3] in left:
-                    fl += c[9]
+                    fl += up
                 elif c[3] in right:
-                    fr += c[9]
+                    fr += up
         return fl, fr
 
     def _sense(self) -> None:
