@@ -31,9 +31,13 @@ WEIGHT = load_robot_params().weight
 
 def run(name: str, seed: int, out: Path) -> tuple[int, dict, list[dict[str, str]]]:
     report, log = out / f"{name}-{seed}.json", out / f"{name}-{seed}.csv"
-    with contextlib.redirect_stdout(io.StringIO()):
+    said = io.StringIO()
+    with contextlib.redirect_stdout(said), contextlib.redirect_stderr(said):
         rc = main(["run", str(MISSIONS / f"{name}.yaml"), "--seed", str(seed), "--report", str(report),
                    "--log", str(log)])
+    if not report.is_file():  # the mission did not run (an invalid file, a world that cannot be built)
+        last = said.getvalue().strip().splitlines()[-1:] or ["(it said nothing)"]
+        raise SystemExit(f"bench_ground: {name} seed {seed}: mission run exited {rc} before running: {last[0]}")
     return rc, json.loads(report.read_text()), read_rows(log)
 
 
