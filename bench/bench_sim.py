@@ -36,6 +36,8 @@ from typing import Any
 import numpy as np
 import pybullet as p
 
+from aerohumanoid.control import ground
+from aerohumanoid.control.model import FEET_AND_WHEELS, RobotModel
 from aerohumanoid.control.params import load_robot_params
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
 from aerohumanoid.worlds.sim import SimRobot
@@ -75,6 +77,14 @@ def overhead(robot: SimRobot, repeats: int, ticks: int) -> dict[str, float]:
     tk, ph, ct = (statistics.median(v) for v in (tick_us, phys_us, ctrl_us))
     return {"tick": tk, "physics": ph, "controller": ct, "overhead": (tk - ph) / ph,
             "overhead_without_controller": (tk - ph - ct) / ph}
+
+
+def clearance_from_transforms(model: RobotModel, joints: dict[str, float], rpy: np.ndarray) -> float:
+    """``ground.sole_clearance`` as it was worked out before its heights-only form: the reference."""
+    base = np.eye(4)
+    base[:3, :3] = ground.world_rotation(rpy)
+    ts = model.transforms_of(FEET_AND_WHEELS, joints, base)
+    return float(model.sole_corners(joints, base, ts)[:, 2].min() - model.wheel_contacts(joints, base, ts)[:, 2].min())
 
 
 def take_off(robot: SimRobot) -> None:
@@ -194,6 +204,10 @@ def main() -> None:
     force = per_call_us(lambda: p.applyExternalForce(bid, robot._servo_idx[0], (0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
                                                      p.LINK_FRAME, physicsClientId=cl), n)
     print(f"  a rotor's force (6 such calls per substep)     {force:8.1f}")
+    model, sensed = robot.model, robot.state()
+    fast = per_call_us(lambda: ground.sole_clearance(model, sensed.joints, sensed.rpy), n)
+    full = per_call_us(lambda: clearance_from_transforms(model, sensed.joints, sensed.rpy), n)
+    print(f"  sole clearance (each tick on the wheels)       {fast:8.1f}   from the link transforms: {full:.1f}")
     robot.close()
     for path in args.mission:
         mission_breakdown(path)

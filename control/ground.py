@@ -55,10 +55,18 @@ def sole_clearance(model: RobotModel, joints: dict[str, float], rpy: np.ndarray)
     """m, how far the soles' lowest corner is above the wheels' lowest point, with the joints at
     ``joints`` and the CoG frame at attitude ``rpy``. On a flat floor the lowest points touch: > 0
     means only the wheels can, ≈ 0 that the soles are down (wheels and sole bottom are level then)."""
-    base = np.eye(4)
-    base[:3, :3] = world_rotation(rpy)
-    Ts = model.transforms_of(FEET_AND_WHEELS, joints, base)  # asked every tick on the wheels: only these chains
-    return float(model.sole_corners(joints, base, Ts)[:, 2].min() - model.wheel_contacts(joints, base, Ts)[:, 2].min())
+    r, p, _ = (float(v) for v in rpy)  # world_rotation(rpy)'s bottom row: yaw moves no height
+    cp = math.cos(p)
+    rows = model.heights_of(FEET_AND_WHEELS, joints, (-math.sin(p), cp * math.sin(r), cp * math.cos(r)))
+    g, index = model.geometry, model.index
+    soles = []
+    for side in ("l", "r"):  # as RobotModel.sole_corners, heights only
+        (a, b, c), h = rows[index[f"{side}_foot"]]
+        for dx in (-g.foot[0] / 2, g.foot[0] / 2):
+            for dy in (-g.foot[1] / 2, g.foot[1] / 2):
+                soles.append(h + a * (g.foot_forward + dx) + b * dy - c * g.ankle_height)
+    wheels = min(rows[index[n]][1] for n in FEET_AND_WHEELS[2:])  # as RobotModel.wheel_contacts
+    return min(soles) - (wheels - model.params.humanoid.heel_height)
 
 
 def sole_tilt(model: RobotModel, joints: dict[str, float], rpy: np.ndarray) -> float:

@@ -138,6 +138,8 @@ class RobotModel:
         ask for the same joints' frames several times (soles, wheels, CoG)."""
         self._chains: dict[tuple[str, ...], tuple[int, ...]] = {}
         """Link names → the indices of their chains from the base, in model order (:meth:`transforms_of`)."""
+        self._origin_f = [tuple(float(v) for v in o) for o in self._origin]
+        self._axis_f = [tuple(float(v) for v in a) for a in self._axis]
 
     @property
     def base(self) -> Link:
@@ -208,6 +210,17 @@ class RobotModel:
         """Link index → (4, 4) pose of the links ``names`` only, as :meth:`link_transforms` gives them (the
         same numbers): only their chains from the base are worked out, e.g. the feet and wheels (a dozen
         links of 31) for a check made every tick (``ground.sole_clearance``). Not cached."""
+        R, P = self._frames(q, base, self._chain(names))
+        out = {}
+        for name in names:
+            i = self.index[name]
+            T = np.zeros((4, 4))
+            T[:3, :3], T[:3, 3], T[3, 3] = R[i], P[i], 1.0
+            out[i] = T
+        return out
+
+    def _chain(self, names: tuple[str, ...]) -> tuple[int, ...]:
+        """The indices of the links ``names`` and of their chains from the base, a parent before its child."""
         order = self._chains.get(names)
         if order is None:
             links: set[int] = set()
@@ -217,14 +230,30 @@ class RobotModel:
                     links.add(i)
                     i = self._parent[i]
             order = self._chains[names] = tuple(sorted(links))  # model order: a parent before its child
-        R, P = self._frames(q, base, order)
-        out = {}
-        for name in names:
-            i = self.index[name]
-            T = np.zeros((4, 4))
-            T[:3, :3], T[:3, 3], T[3, 3] = R[i], P[i], 1.0
-            out[i] = T
-        return out
+        return order
+
+    def heights_of(self, names: tuple[str, ...], q: dict[str, float], up: tuple[float, float, float]
+                   ) -> dict[int, tuple[tuple[float, float, float], float]]:
+        """Link index → (the bottom row of its rotation, its origin's height) for the links ``names``, with
+        ``up`` the bottom row of the base frame's rotation and the base origin at height 0: the part of
+        :meth:`transforms_of` that a height needs (a point's height is row · point + height), in plain
+        floats, 6× cheaper (``ground.sole_clearance``, asked every tick on the wheels)."""
+        out: dict[int, tuple[tuple[float, float, float], float]] = {0: (up, 0.0)}
+        links, parent, origin, axis = self.links, self._parent, self._origin_f, self._axis_f
+        for i in self._chain(names):
+            (a, b, c), h = out[parent[i]]
+            ox, oy, oz = origin[i]
+            h += a * ox + b * oy + c * oz
+            angle = q.get(links[i].name, 0.0)
+            if angle and self._turns[i]:  # the row times rotation(axis, angle)
+                (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = _rotation_rows(axis[i], angle)
+                out[i] = (a * r00 + b * r10 + c * r20, a * r01 + b * r11 + c * r21, a * r02 + b * r12 + c * r22), h
+                continue
+            if angle and self._slides[i]:
+                ax, ay, az = axis[i]
+                h += (a * ax + b * ay + c * az) * angle
+            out[i] = (a, b, c), h
+        return {self.index[n]: out[self.index[n]] for n in names}
 
     def cog(self, q: dict[str, float], base: np.ndarray | None = None, links: set[str] | None = None) -> np.ndarray:
         """(3,) m, centre of mass of all links (or of ``links``) in the frame of ``base``."""

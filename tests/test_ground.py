@@ -233,3 +233,23 @@ def test_support_attitude_levels_the_support_foot(model):
     # tilted with the torso, so a little foot pitch remains
     assert math.acos(min(1.0, R[2, 2])) < 0.005
     assert roll == pytest.approx(-0.1, abs=0.01)
+
+
+def test_the_sole_clearance_is_the_one_the_link_transforms_give(model):
+    """``ground.sole_clearance`` works out heights only (``RobotModel.heights_of``); over random joints and
+    attitudes it must give what the full transforms' sole corners and wheel contacts give."""
+    from aerohumanoid.control.model import FEET_AND_WHEELS
+
+    rng = np.random.default_rng(3)
+    for _ in range(300):
+        q = {j.name: float(rng.uniform(-1.5, 1.5)) for j in model.joints}
+        rpy = rng.uniform(-0.6, 0.6, 3)
+        base = np.eye(4)
+        base[:3, :3] = ground.world_rotation(rpy)
+        ts = model.transforms_of(FEET_AND_WHEELS, q, base)
+        want = model.sole_corners(q, base, ts)[:, 2].min() - model.wheel_contacts(q, base, ts)[:, 2].min()
+        assert ground.sole_clearance(model, q, rpy) == pytest.approx(want, abs=1e-12)
+        names = (*FEET_AND_WHEELS, "l_finger", "head")  # a prismatic joint's chain too
+        ts = model.transforms_of(names, q, base)
+        for i, (row, h) in model.heights_of(names, q, tuple(base[2, :3])).items():
+            assert row == pytest.approx(ts[i][2, :3], abs=1e-12) and h == pytest.approx(ts[i][2, 3], abs=1e-12)
