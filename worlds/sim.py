@@ -95,7 +95,12 @@ the robot's link pairs out of the broadphase (a collision group and mask of thei
 _BREAKING_THRESHOLD = 0.02 if CONTACT_BREAKING_THRESHOLD is None else CONTACT_BREAKING_THRESHOLD
 """m, the distance up to which PyBullet keeps a contact point (its default, or the one set)."""
 SOLVER_RESIDUAL = 1e-4
-"""Stop iterating once the constraint residual is below this (PyBullet's default 1e-7 costs 40 %)."""
+"""Stop iterating once the constraint residual is below this (PyBullet's default 1e-7 costs 40 %). Looser
+saves little, for the loaded joints rarely let the iterations stop early: 1e-3 and 1e-2 make a standing
+step 546 and 534 against 554 µs (median of 5 blocks of 200), walk seeds 0, 1 the same to 0.2 mm and
+0.1 N of thrust; not taken. Nor fewer contact points: the heel wheels' 4 of a standing robot's 11
+(redundant with the soles' heel corners while the sole is flat) off against the floor make a standing
+step 466 against 503 µs, −7 %, and the wheels must touch the moment a foot tips toe-up; not tried."""
 
 
 class FollowCamera:
