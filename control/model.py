@@ -237,7 +237,7 @@ class RobotModel:
         """Link index → (the bottom row of its rotation, its origin's height) for the links ``names``, with
         ``up`` the bottom row of the base frame's rotation and the base origin at height 0: the part of
         :meth:`transforms_of` that a height needs (a point's height is row · point + height), in plain
-        floats, 6× cheaper (``ground.sole_clearance``, asked every tick on the wheels)."""
+        floats (``ground.sole_clearance``, asked every tick on the wheels: 18 against 151 µs a call)."""
         out: dict[int, tuple[tuple[float, float, float], float]] = {0: (up, 0.0)}
         links, parent, origin, axis = self.links, self._parent, self._origin_f, self._axis_f
         for i in self._chain(names):

@@ -315,7 +315,7 @@ class SimRobot:
         fl = fr = 0.0
         me = self.body.id
         for c in self._contacts:
-            if c[2] != me and (up := c[9] * c[7][2]) > 0.0:  # normal force × the normal's z (on the robot)
+            if c[2] != me and (up := c[9] * c[7][2]) > 0.0:  # normal force × its normal's z (on B, towards A: us)
                 if c[3] in left:
                     fl += up
                 elif c[3] in right:
