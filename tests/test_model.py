@@ -102,7 +102,8 @@ def test_frames_are_shared_by_value_and_never_through_a_callers_copy(model) -> N
 
 
 def test_transforms_of_some_links_are_those_of_all_links_to_the_bit(model) -> None:
-    """The feet-and-wheels shortcut of the every-tick sole check gives the numbers of the full pass."""
+    """The feet-and-wheels shortcut gives the numbers of the full pass; the every-tick sole check, worked
+    out from heights only (RobotModel.heights_of), the same clearance to rounding."""
     from aerohumanoid.control import ground
     from aerohumanoid.control.model import FEET_AND_WHEELS
 
@@ -117,4 +118,4 @@ def test_transforms_of_some_links_are_those_of_all_links_to_the_bit(model) -> No
         assert sorted(some) == sorted(model.index[n] for n in (*FEET_AND_WHEELS, "head"))
         assert all(np.array_equal(T, every[i]) for i, T in some.items())
         full = float(model.sole_corners(q, base)[:, 2].min() - model.wheel_contacts(q, base)[:, 2].min())
-        assert ground.sole_clearance(model, q, rpy) == full
+        assert ground.sole_clearance(model, q, rpy) == pytest.approx(full, abs=1e-12)  # heights only: not the bits
