@@ -65,8 +65,9 @@ class ReferenceChain(ArmChain):
             for _ in range(iterations):
                 e, J = self._residual(q, torso_angle, goal)
                 dq = J.T @ np.linalg.solve(J @ J.T + damping, e)
-                q = np.clip(q + dq, self.limits[:, 0], self.limits[:, 1])
-                if np.linalg.norm(dq) < 1e-7:
+                moved = np.clip(q + dq, self.limits[:, 0], self.limits[:, 1])
+                step, q = float(np.linalg.norm(moved - q)), moved
+                if step < 1e-7:
                     break
             cost = float(np.linalg.norm(self._residual(q, torso_angle, goal)[0]))
             if best is None or cost < best[0]:

@@ -203,7 +203,9 @@ class ArmChain:
               iterations: int = 150) -> ArmSolution:
         """The joints (within limits) that best place the grip point at ``target``: damped least squares
         from each start posture, all starts stepped together (one numpy pass per iteration, each start
-        stopping on its own), the lowest residual kept (the first of equals)."""
+        stopping on its own once its step, as the limits clip it, is below 1e-7 rad: a start pressed
+        against a limit stops there, not after ``iterations``), the lowest residual kept (the first of
+        equals)."""
         starts = [np.zeros(5) if q0 is None else np.asarray(q0, float)]
         # arm down, arm forward, arm forward-down (shoulder pitch negative swings the arm forward)
         starts += [np.array([-0.3, 0.0, 0.0, -0.6, 0.0]), np.array([-1.6, 0.0, 0.0, -0.2, 0.0]),
@@ -217,8 +219,10 @@ class ArmChain:
             e, J = self._residual_batch(Q[active], torso_angle, goal)
             Jt = J.transpose(0, 2, 1)
             dq = (Jt @ np.linalg.solve(J @ Jt + damping, e[:, :, None]))[:, :, 0]
-            Q[active] = np.clip(Q[active] + dq, lo, hi)
-            active = active[np.linalg.norm(dq, axis=1) >= 1e-7]
+            moved = np.clip(Q[active] + dq, lo, hi)
+            step = np.linalg.norm(moved - Q[active], axis=1)  # as clipped: a start pinned at a limit stops
+            Q[active] = moved
+            active = active[step >= 1e-7]
             if not len(active):
                 break
         costs = np.linalg.norm(self._residual_batch(Q, torso_angle, goal)[0], axis=1)

@@ -56,6 +56,25 @@ def test_ik_reports_a_target_beyond_the_arm_as_unreachable() -> None:
     assert far.position_error > 0.1
 
 
+def test_a_start_pressed_against_a_joint_limit_stops_there() -> None:
+    """The solve stops a start once its clipped step is below 1e-7 rad: here the shoulder ends at its
+    limit (π) while the unclipped step still asks for more, which kept the start going to the 150th
+    iteration."""
+    arm = DualArmIK(MODEL).left
+    passes = []
+    batch = arm._residual_batch
+
+    def counted(*args, **kwargs):  # one call per iteration (and one for the final costs)
+        passes.append(len(args[0]))
+        return batch(*args, **kwargs)
+
+    arm._residual_batch = counted
+    sol = arm.solve(GripTarget(np.array([0.007, 0.132, 0.076]), np.array([0.0, -1.0, 0.0]),
+                               np.array([1.0, 0.0, -1.0])), 0.0)
+    assert sol.joints["l_shoulder"] == pytest.approx(arm.limits[0, 1])  # pressed against its limit
+    assert len(passes) < 50
+
+
 def test_the_batched_chain_is_the_posture_by_posture_chain_to_the_bit() -> None:
     """The solve steps all its starts in one numpy pass (ArmChain._frames_batch): each posture's frames
     are those of ArmChain.frames, the same bits, so the solve's joints are those of one start at a time
