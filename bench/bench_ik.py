@@ -54,13 +54,10 @@ class ReferenceChain(ArmChain):
 
     def solve(self, target: GripTarget, torso_angle: float, q0: np.ndarray | None = None,
               iterations: int = 150) -> ArmSolution:
-        starts = [np.zeros(5) if q0 is None else np.asarray(q0, float)]
-        starts += [np.array([-0.3, 0.0, 0.0, -0.6, 0.0]), np.array([-1.6, 0.0, 0.0, -0.2, 0.0]),
-                   np.array([-1.0, 0.0, 0.0, -0.8, -0.3])]
         best: tuple[float, np.ndarray] | None = None
         goal = self._goal(target)
         damping = arm_ik.DAMPING**2 * np.eye(9 if target.pointing is not None else 6)
-        for q in starts:
+        for q in self.starts(q0):
             q = np.clip(q.copy(), self.limits[:, 0], self.limits[:, 1])
             for _ in range(iterations):
                 e, J = self._residual(q, torso_angle, goal)
@@ -73,11 +70,7 @@ class ReferenceChain(ArmChain):
             if best is None or cost < best[0]:
                 best = (cost, q)
         assert best is not None
-        p, c, _ = self.grip(best[1], torso_angle)
-        ct = np.asarray(target.closing, float) / np.linalg.norm(target.closing)
-        return ArmSolution(joints={n: float(v) for n, v in zip(self.names, best[1], strict=True)},
-                           position_error=float(np.linalg.norm(np.asarray(target.position, float) - p)),
-                           closing_error=float(np.arccos(np.clip(c @ ct, -1.0, 1.0))))
+        return self.solution(best[1], target, torso_angle)
 
 
 def main() -> None:

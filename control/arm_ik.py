@@ -206,27 +206,34 @@ class ArmChain:
         stopping on its own once its step, as the limits clip it, is below 1e-7 rad: a start pressed
         against a limit stops there, not after ``iterations``), the lowest residual kept (the first of
         equals)."""
-        starts = [np.zeros(5) if q0 is None else np.asarray(q0, float)]
-        # arm down, arm forward, arm forward-down (shoulder pitch negative swings the arm forward)
-        starts += [np.array([-0.3, 0.0, 0.0, -0.6, 0.0]), np.array([-1.6, 0.0, 0.0, -0.2, 0.0]),
-                   np.array([-1.0, 0.0, 0.0, -0.8, -0.3])]
         goal = self._goal(target)
         damping = DAMPING**2 * np.eye(9 if target.pointing is not None else 6)
         lo, hi = self.limits[:, 0], self.limits[:, 1]
-        Q = np.clip(np.array(starts), lo, hi)  # noqa: N806
+        Q = np.clip(np.array(self.starts(q0)), lo, hi)  # noqa: N806
         active = np.arange(len(Q))
         for _ in range(iterations):
-            e, J = self._residual_batch(Q[active], torso_angle, goal)
+            now = Q[active]
+            e, J = self._residual_batch(now, torso_angle, goal)
             Jt = J.transpose(0, 2, 1)
             dq = (Jt @ np.linalg.solve(J @ Jt + damping, e[:, :, None]))[:, :, 0]
-            moved = np.clip(Q[active] + dq, lo, hi)
-            step = np.linalg.norm(moved - Q[active], axis=1)  # as clipped: a start pinned at a limit stops
+            moved = np.clip(now + dq, lo, hi)
+            step = np.linalg.norm(moved - now, axis=1)  # as clipped: a start pinned at a limit stops
             Q[active] = moved
             active = active[step >= 1e-7]
             if not len(active):
                 break
         costs = np.linalg.norm(self._residual_batch(Q, torso_angle, goal)[0], axis=1)
-        q = Q[int(np.argmin(costs))]
+        return self.solution(Q[int(np.argmin(costs))], target, torso_angle)
+
+    @staticmethod
+    def starts(q0: np.ndarray | None) -> list[np.ndarray]:
+        """The solve's start postures: ``q0`` (None: zero), then arm down, arm forward, arm forward-down
+        (shoulder pitch negative swings the arm forward)."""
+        return [np.zeros(5) if q0 is None else np.asarray(q0, float), np.array([-0.3, 0.0, 0.0, -0.6, 0.0]),
+                np.array([-1.6, 0.0, 0.0, -0.2, 0.0]), np.array([-1.0, 0.0, 0.0, -0.8, -0.3])]
+
+    def solution(self, q: np.ndarray, target: GripTarget, torso_angle: float) -> ArmSolution:
+        """Joints ``q`` (5,) rad as an :class:`ArmSolution` for ``target``, with their errors."""
         p, c, _ = self.grip(q, torso_angle)
         ct = np.asarray(target.closing, float) / np.linalg.norm(target.closing)
         return ArmSolution(
