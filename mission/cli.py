@@ -42,8 +42,28 @@ def _interrupted(signum: int, frame: object) -> None:
     raise _Interrupted
 
 
+def _swallowed_interrupts(hook: Any) -> Any:
+    """``sys.unraisablehook`` that drops an _Interrupted raised where Python cannot raise it: a signal
+    handler runs between any two bytecodes, also inside a weakref callback or ``__del__`` (the import
+    system's module locks have one), and an exception there is printed with a traceback and lost. The
+    flag keeps it, and :func:`_check_interrupted` acts on it."""
+
+    def unraisable(u: Any) -> None:
+        if not isinstance(u.exc_value, _Interrupted):
+            hook(u)
+
+    return unraisable
+
+
+def _check_interrupted() -> None:
+    """Raise the Ctrl-C the interpreter lost (see :func:`_swallowed_interrupts`): nothing starts after it."""
+    if _SIGINT_SEEN:
+        raise _Interrupted
+
+
 def _runner_takes_ctrl_c() -> None:
     """From here on Ctrl-C is the runner's KeyboardInterrupt: abort the step, run the fallback."""
+    _check_interrupted()
     try:
         signal.signal(signal.SIGINT, signal.default_int_handler)
     except ValueError:  # not the main thread: signals are not ours to set
@@ -163,6 +183,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         _err(f"cannot write {log_path}: {e.strerror or e}")
         return 2
     observers: list[Any] = []
+    backend: Any = None
     try:  # until the runner has started, an interrupted or refused run leaves no outputs behind
         observers, problem = build_observers(args, log_path)  # the MCAP record, --live
         if problem:
@@ -174,8 +195,11 @@ def cmd_run(args: argparse.Namespace) -> int:
         if backend is None or isinstance(backend, int):  # an int: the robot refused (exit code)
             _abandon(log_writer, observers)
             return 1 if backend is None else backend
+        _check_interrupted()  # a Ctrl-C the interpreter lost: the run does not start
     except BaseException:
         _abandon(log_writer, observers)
+        if backend is not None and not isinstance(backend, int):
+            _close_quietly(backend)  # the robot's is armed by now: disarm it
         raise
     hold()  # Ctrl-C waits until the runner is inside its own handling of it (it releases it there)
     try:
@@ -184,10 +208,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         result = runner.run()  # releases the held Ctrl-C inside its own handling of it
     finally:
         release()
-        try:
-            backend.close()
-        except Exception as e:
-            _err(f"closing the world: {type(e).__name__}: {e}")
+        _close_quietly(backend)
     r = result.report
     style = "green" if result.outcome == "succeeded" else "red"
     rtf = r["real_time_factor"]
@@ -232,6 +253,13 @@ def _world(mission: Any, args: argparse.Namespace, console: Any) -> Any:
     except Exception as e:
         _err(f"cannot create world '{mission.world}': {type(e).__name__}: {e}")
         return None
+
+
+def _close_quietly(backend: Any) -> None:
+    try:
+        backend.close()
+    except Exception as e:
+        _err(f"closing the world: {type(e).__name__}: {e}")
 
 
 def _abandon(log: Any, observers: list[Any]) -> None:
@@ -468,18 +496,26 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mission`` console script; returns the exit code."""
+    global _SIGINT_SEEN
+    _SIGINT_SEEN = False
     try:
         previous = signal.signal(signal.SIGINT, _interrupted)
     except ValueError:  # not the main thread
         previous = None
+    hook = sys.unraisablehook
+    sys.unraisablehook = _swallowed_interrupts(hook)
     try:
-        return _main(argv)
+        code = _main(argv)
+        if previous is not None and signal.getsignal(signal.SIGINT) is _interrupted:
+            _check_interrupted()  # the command ran to its end past a Ctrl-C the interpreter lost
+        return code
     except BaseException as e:
         if not isinstance(e, _Interrupted) and not (_SIGINT_SEEN and isinstance(e, Exception)):
             raise
         print("mission: interrupted before the run started; nothing ran", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
+        sys.unraisablehook = hook
         if previous is not None:
             signal.signal(signal.SIGINT, previous)
 

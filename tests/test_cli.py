@@ -325,6 +325,40 @@ def test_ctrl_c_while_checking_in_process(tmp_path, capsys, monkeypatch):
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
 
 
+class _LostInterrupt:
+    """Deleted, it takes a Ctrl-C where Python cannot raise it: a signal handler runs between any two
+    bytecodes, also inside a ``__del__`` or a weakref callback (the import system's module locks have
+    one; a loaded CI machine hit that), where the exception is printed as "Exception ignored" and lost."""
+
+    def __del__(self) -> None:
+        import signal
+
+        from aerohumanoid.mission import cli
+
+        cli._interrupted(signal.SIGINT, None)
+
+
+def test_a_ctrl_c_the_interpreter_loses_still_stops_the_command_quietly(tmp_path, capsys, monkeypatch, stub_world):
+    import aerohumanoid.mission.language as language
+
+    load = language.load_mission
+
+    def loses_an_interrupt(*a, **k):
+        _LostInterrupt()
+        return load(*a, **k)
+
+    monkeypatch.setattr(language, "load_mission", loses_an_interrupt)
+    assert main(["validate", str(FIX / "valid_min.yaml")]) == 130
+    assert capsys.readouterr().err == "mission: interrupted before the run started; nothing ran\n"
+    log, rep = tmp_path / "l.csv", tmp_path / "r.json"
+    assert main(["run", write(tmp_path, WAIT), "--log", str(log), "--report", str(rep)]) == 130  # not run
+    assert capsys.readouterr().err == "mission: interrupted before the run started; nothing ran\n"
+    assert not log.exists() and not rep.exists()
+    assert [c["robot"].closed for c in stub_world] == [True]  # the world it had built is closed
+    monkeypatch.setattr(language, "load_mission", load)
+    assert main(["run", write(tmp_path, WAIT), "--log", str(log), "--report", str(rep)]) == 0  # the next one runs
+
+
 # ---- outputs never destroy inputs, and are probed before the world is built (items 4, 5) ---------
 
 
@@ -413,7 +447,6 @@ def test_ctrl_c_that_an_import_turns_into_an_import_error_still_exits_130(capsys
     import signal
     import time
 
-    import aerohumanoid.mission.cli as cli
     import aerohumanoid.mission.language as language
 
     def import_interrupted(*a, **k):
@@ -424,7 +457,6 @@ def test_ctrl_c_that_an_import_turns_into_an_import_error_still_exits_130(capsys
             raise ImportError('PyCapsule_Import could not import module "datetime"') from e
 
     monkeypatch.setattr(language, "load_mission", import_interrupted)
-    monkeypatch.setattr(cli, "_SIGINT_SEEN", False)
     assert main(["validate", str(FIX / "valid_min.yaml")]) == 130
     assert capsys.readouterr().err == "mission: interrupted before the run started; nothing ran\n"
 
@@ -523,11 +555,23 @@ def test_a_command_whose_module_cannot_be_imported_says_so(monkeypatch, capsys):
     from aerohumanoid.mission import cli
 
     monkeypatch.setattr(cli, "EXTERNAL", (*cli.EXTERNAL, ("nosuch", "aerohumanoid.no_such_module", "a command")))
-    monkeypatch.setattr(cli, "_SIGINT_SEEN", False)  # no Ctrl-C came (an earlier test's may have)
     assert main(["--help"]) == 0
     assert "a command" in capsys.readouterr().out  # listed, not imported
     assert main(["nosuch"]) == 2
     assert "'nosuch' is unavailable: No module named 'aerohumanoid.no_such_module'" in capsys.readouterr().err
-    monkeypatch.setattr(cli, "_SIGINT_SEEN", True)  # the ImportError was an interrupted import
+    import importlib
+    import signal
+
+    import_module = importlib.import_module
+
+    def interrupted_import(name: str, *a: object) -> object:
+        if name != "aerohumanoid.no_such_module":
+            return import_module(name, *a)
+        try:  # Ctrl-C while an extension module loads: it raises ImportError instead (numpy does)
+            cli._interrupted(signal.SIGINT, None)
+        except cli._Interrupted:
+            raise ImportError("interrupted") from None
+
+    monkeypatch.setattr(importlib, "import_module", interrupted_import)
     assert main(["nosuch"]) == 130
     assert capsys.readouterr().err == "mission: interrupted before the run started; nothing ran\n"
