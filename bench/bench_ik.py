@@ -59,12 +59,15 @@ class ReferenceChain(ArmChain):
         damping = arm_ik.DAMPING**2 * np.eye(9 if target.pointing is not None else 6)
         for q in self.starts(q0):
             q = np.clip(q.copy(), self.limits[:, 0], self.limits[:, 1])
+            before = None
             for _ in range(iterations):
                 e, J = self._residual(q, torso_angle, goal)
                 dq = J.T @ np.linalg.solve(J @ J.T + damping, e)
                 moved = np.clip(q + dq, self.limits[:, 0], self.limits[:, 1])
-                step, q = float(np.linalg.norm(moved - q)), moved
-                if step < 1e-7:
+                step = float(np.linalg.norm(moved - q))
+                swing = np.inf if before is None else float(np.linalg.norm(moved - before))
+                before, q = q, moved
+                if step < arm_ik.STILL or swing < arm_ik.STILL:  # still, or swinging between two postures
                     break
             cost = float(np.linalg.norm(self._residual(q, torso_angle, goal)[0]))
             if best is None or cost < best[0]:

@@ -36,6 +36,9 @@ W_POINTING = 0.01
 """weight of the soft hand-pointing preference."""
 DAMPING = 0.01
 """damped-least-squares λ."""
+STILL = 1e-7
+"""rad, a start whose posture moves less than this in a step, or comes back to within this of where it
+was two steps before, has stopped (:meth:`ArmChain.solve`)."""
 
 
 @dataclass(frozen=True)
@@ -202,14 +205,16 @@ class ArmChain:
     def solve(self, target: GripTarget, torso_angle: float, q0: np.ndarray | None = None,
               iterations: int = 150) -> ArmSolution:
         """The joints (within limits) that best place the grip point at ``target``: damped least squares
-        from each start posture, all starts stepped together (one numpy pass per iteration, each start
-        stopping on its own once its step, as the limits clip it, is below 1e-7 rad: a start pressed
-        against a limit stops there, not after ``iterations``), the lowest residual kept (the first of
-        equals)."""
+        from each start posture, all starts stepped together (one numpy pass per iteration), the lowest
+        residual kept (the first of equals). Each start stops on its own, before ``iterations``, once
+        its step, as the limits clip it, is below :data:`STILL` (a start pressed against a limit stops
+        there), or once it is back within :data:`STILL` of where it was two steps before: beyond reach,
+        with a joint at its limit, the step swings the arm to and fro between two postures for good."""
         goal = self._goal(target)
         damping = DAMPING**2 * np.eye(9 if target.pointing is not None else 6)
         lo, hi = self.limits[:, 0], self.limits[:, 1]
         Q = np.clip(np.array(self.starts(q0)), lo, hi)  # noqa: N806
+        before = np.full_like(Q, np.nan)  # each start's posture a step before its last (none yet)
         active = np.arange(len(Q))
         for _ in range(iterations):
             now = Q[active]
@@ -218,8 +223,10 @@ class ArmChain:
             dq = (Jt @ np.linalg.solve(J @ Jt + damping, e[:, :, None]))[:, :, 0]
             moved = np.clip(now + dq, lo, hi)
             step = np.linalg.norm(moved - now, axis=1)  # as clipped: a start pinned at a limit stops
+            swing = np.linalg.norm(moved - before[active], axis=1)  # NaN at first: not back
+            before[active] = now
             Q[active] = moved
-            active = active[step >= 1e-7]
+            active = active[(step >= STILL) & ~(swing < STILL)]
             if not len(active):
                 break
         costs = np.linalg.norm(self._residual_batch(Q, torso_angle, goal)[0], axis=1)

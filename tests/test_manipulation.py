@@ -75,6 +75,28 @@ def test_a_start_pressed_against_a_joint_limit_stops_there() -> None:
     assert len(passes) < 50
 
 
+def test_a_start_swinging_between_two_postures_stops() -> None:
+    """Beyond reach with the forearm at its limit (the first grip height transport's pick tries, 25 mm
+    short), every start ends swinging the shoulder ~1.08 rad to and fro between two postures, each step
+    long, the error unchanged: the solve stops a start once it is back within 1e-7 rad of where it was
+    two steps before (by its 35th pass here), where it used to run all 150."""
+    arm = DualArmIK(MODEL).left
+    passes = []
+    batch = arm._residual_batch
+
+    def counted(*args, **kwargs):
+        passes.append(len(args[0]))
+        return batch(*args, **kwargs)
+
+    arm._residual_batch = counted
+    target = GripTarget(np.array([0.1456, 0.0778, -0.1549]), np.array([-0.0015, -1.0, -0.0025]),
+                        np.array([0.9979, 0.0028, -1.0043]))
+    sol = arm.solve(target, TORSO, np.array([-0.3, 0.0, 0.0, -0.6, 0.0]))
+    assert sol.position_error == pytest.approx(0.0248, abs=0.0005)  # as far as it gets, as before
+    assert sol.joints["l_forearm"] == pytest.approx(arm.limits[3, 1])
+    assert len(passes) < 50
+
+
 def test_the_batched_chain_is_the_posture_by_posture_chain_to_the_bit() -> None:
     """The solve steps all its starts in one numpy pass (ArmChain._frames_batch): each posture's frames
     are those of ArmChain.frames, the same bits, so the solve's joints are those of one start at a time
