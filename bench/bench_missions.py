@@ -1,19 +1,30 @@
 """Real-time factor of every mission, headless on one core, with its outcome and hover figures.
 
     python bench/bench_missions.py [missions/NAME.yaml ...] [--seeds N] [--contact-rate-always]
+    python bench/bench_missions.py missions/transport.yaml --baseline REV [--rounds 3]
 
 Runs each mission through the same runner as ``mission run`` (PyBullet p.DIRECT, camera on) and
 prints robot time, wall time, real-time factor and the report's hover metrics; then the start-up
 (``Runner.run`` to the first tick: the behaviours' setup), the CPU time of the process over the
 run (``time.process_time``: a loaded machine inflates it less than wall time) and the real-time
 factor of the ticks alone in CPU time. The machine's load average is printed first and last.
+
+``--baseline REV`` compares with git revision REV in the same run: each round runs every mission once
+on REV's tree and once on this one, each in a process of its own (REV unpacked as bench/bench_startup.py
+does it, first on PYTHONPATH), the order flipped from round to round, and prints each run, then the
+medians and their ratio. On a shared machine only such a comparison says what a change did: the
+machine's own speed drifts by more than most changes.
 """
 
 from __future__ import annotations
 
 import argparse
 import io
+import json
 import os
+import statistics
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -52,14 +63,68 @@ def run_once(path: Path, seed: int, contact_rate_always: bool = False) -> dict:
             "startup": startup, "ticks_cpu": cpu - startup_cpu, "metrics": r["metrics"]}
 
 
+def _child(path: Path, seed: int, tree: Path | None) -> dict:
+    """:func:`run_once` in a process of its own, on ``tree``'s package (None: this tree's)."""
+    env = dict(os.environ)
+    if tree is not None:
+        env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
+    r = subprocess.run([sys.executable, __file__, str(path), "--json", "--seed", str(seed)], env=env,
+                       capture_output=True, text=True)
+    lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
+    if r.returncode or not lines:
+        raise RuntimeError(f"{path.stem} on {'the baseline' if tree else 'this tree'}: exit {r.returncode}: "
+                           + (r.stderr.strip().splitlines() or ["no output"])[-1])
+    return json.loads(lines[-1])
+
+
+def compare(paths: list[Path], baseline: str, rounds: int) -> None:
+    """Each round, every mission on ``baseline``'s tree and on this one, order flipped each round."""
+    from bench_startup import shim, unpack
+
+    with tempfile.TemporaryDirectory(prefix="bench-missions-") as d:
+        tree = shim(unpack(baseline, Path(d) / "tree"), Path(d) / "shim")
+        print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; baseline {baseline}")
+        print(f"{'mission':16} {'round':>5} {'tree':10} {'outcome':10} {'RTF':>6} {'tick RTF':>8}")
+        got: dict[tuple[str, str], list[tuple[float, float]]] = {}
+        for k in range(rounds):
+            for path in paths:
+                order = [("baseline", tree), ("this tree", None)]
+                for name, where in order if k % 2 == 0 else order[::-1]:
+                    res = _child(path, 0, where)
+                    rtf = res["robot_time"] / res["wall"]
+                    tick = res["robot_time"] / res["ticks_cpu"] if res["ticks_cpu"] > 0 else float("nan")
+                    got.setdefault((path.stem, name), []).append((rtf, tick))
+                    print(f"{path.stem:16} {k + 1:>5} {name:10} {res['outcome']:10} {rtf:6.2f} {tick:8.2f}", flush=True)
+        for label, of in (("medians", statistics.median), ("best", max)):  # a busy machine only slows a run
+            print(f"\n{label} of {rounds} rounds: RTF (wall, with setup) / tick RTF (CPU time)")
+            for path in paths:
+                (b_rtf, b_tick), (n_rtf, n_tick) = ([of(x[i] for x in got[path.stem, n]) for i in (0, 1)]
+                                                    for n in ("baseline", "this tree"))
+                print(f"{path.stem:16} baseline {b_rtf:6.2f} / {b_tick:6.2f}   this tree {n_rtf:6.2f} / {n_tick:6.2f}"
+                      f"   ratio {n_rtf / b_rtf:5.3f} / {n_tick / b_tick:5.3f}")
+        print(f"load average {os.getloadavg()[0]:.2f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("missions", nargs="*", type=Path)
     ap.add_argument("--seeds", type=int, default=1)
     ap.add_argument("--contact-rate-always", action="store_true",
                     help="step physics at the contact rate in free flight and on the wheels too (to compare)")
+    ap.add_argument("--baseline", metavar="REV", help="compare with this git revision, run by run (see above)")
+    ap.add_argument("--rounds", type=int, default=3, help="rounds of the comparison (default 3)")
+    ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # one run, as JSON (compare's child)
+    ap.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
     paths = args.missions or sorted(p for p in (ROOT / "missions").glob("*.yaml") if not p.name.endswith(".test.yaml"))
+    if args.json:
+        res = run_once(paths[0], args.seed, args.contact_rate_always)
+        res["outcome"] = str(getattr(res["outcome"], "value", res["outcome"]))
+        print(json.dumps({k: v for k, v in res.items() if k != "metrics"}))
+        return
+    if args.baseline:
+        compare(paths, args.baseline, args.rounds)
+        return
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"{'mission':16} {'seed':>4} {'outcome':10} {'robot s':>8} {'wall s':>7} {'RTF':>6} {'start s':>7} "
           f"{'CPU s':>6} {'tick RTF':>8}  hover RMS pos [m] / att [rad]")
