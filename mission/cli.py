@@ -207,8 +207,10 @@ def cmd_run(args: argparse.Namespace) -> int:
                         realtime=args.realtime, observers=[*observers, *_operator(mission.name)])
         result = runner.run()  # releases the held Ctrl-C inside its own handling of it
     finally:
-        release()
-        _close_quietly(backend)
+        try:
+            release()  # raises a Ctrl-C that came as the run ended: the world is closed all the same
+        finally:
+            _close_quietly(backend)
     r = result.report
     style = "green" if result.outcome == "succeeded" else "red"
     rtf = r["real_time_factor"]

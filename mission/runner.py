@@ -38,7 +38,7 @@ from aerohumanoid.mission.logwriter import LogWriter
 from aerohumanoid.mission.metrics import MetricsRecorder
 from aerohumanoid.mission.observers import RunObserver, notify
 from aerohumanoid.mission.report import StepRecord, describe_left, leave_safe, write_report
-from aerohumanoid.mission.signals import held, release, stop_signals, why_stopped
+from aerohumanoid.mission.signals import check, held, release, stop_signals, taken
 from aerohumanoid.mission.steps import Step, declared_outcomes, unimplemented
 
 __all__ = ["RunResult", "Runner", "StepRecord", "declared_outcomes", "run_mission", "unimplemented"]
@@ -151,15 +151,16 @@ class Runner:
                         status.start()
                     self._begin()
                 except KeyboardInterrupt as e:
-                    self._interrupt(why_stopped(e))
+                    self._interrupt(taken(e))
                 except Exception as e:
                     self._fatal(f"cannot start: {e}" if isinstance(e, _SetupFailed) else
                                 f"cannot start: {type(e).__name__}: {e}")
                 while not self.done:
                     try:
+                        check()  # a stop signal Python lost, if any (mission/signals.py)
                         self._tick()
                     except KeyboardInterrupt as e:
-                        self._interrupt(why_stopped(e))
+                        self._interrupt(taken(e))
                     except Exception as e:  # a bug of the runner or compiler: still leave a log and report
                         self._fatal(f"internal error: {type(e).__name__}: {e}")
                     self._progress(status)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import signal
+import sys
 import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
@@ -22,11 +23,16 @@ def _main_thread() -> bool:
     return threading.current_thread() is threading.main_thread()
 
 
+def _interrupt(signum: int) -> KeyboardInterrupt:
+    """The KeyboardInterrupt of ``signum``: Ctrl-C's has no argument, another's its name."""
+    return KeyboardInterrupt(*(() if signum == signal.SIGINT else (signal.Signals(signum).name,)))
+
+
 def _raise_pending() -> None:
     if _pending:
         signum = _pending[0]
         _pending.clear()
-        raise KeyboardInterrupt(*(() if signum == signal.SIGINT else (signal.Signals(signum).name,)))
+        raise _interrupt(signum)
 
 
 def hold() -> None:
@@ -66,23 +72,54 @@ def _stop_signals(*extra: int) -> list[int]:
     return [*extra, *(getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n))]
 
 
-def why_stopped(e: KeyboardInterrupt) -> str:
+_untaken: list[int] = []
+"""Stop signals raised as KeyboardInterrupt during a run that the runner has not taken yet (:func:`taken`).
+Python runs a signal handler between any two bytecodes, also inside a weakref callback or a ``__del__``,
+where the exception is printed ("Exception ignored in ...") and lost; :func:`check` raises it again."""
+
+
+def taken(e: KeyboardInterrupt) -> str:
+    """The runner has caught ``e``: what stopped the run, for its report."""
+    _untaken.clear()
     return f"stopped by {e.args[0]}" if e.args and str(e.args[0]).startswith("SIG") else "interrupted (Ctrl-C)"
+
+
+def check() -> None:
+    """Raise again a stop signal that Python lost (see :data:`_untaken`); the runner calls it every tick."""
+    if _untaken:
+        raise _interrupt(_untaken[0])
+
+
+def _dropping_lost_stops(hook: Any) -> Any:
+    """``sys.unraisablehook`` that drops a lost KeyboardInterrupt (kept in :data:`_untaken`), not its traceback."""
+
+    def unraisable(u: Any) -> None:
+        if not isinstance(u.exc_value, KeyboardInterrupt):
+            hook(u)
+
+    return unraisable
 
 
 @contextmanager
 def stop_signals() -> Iterator[None]:
-    """SIGTERM and SIGHUP raise KeyboardInterrupt while a run is on (main thread only)."""
+    """Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt while a run is on (main thread only), and one
+    that Python lost is raised again by :func:`check`."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def stop(signum: int, frame: Any) -> None:
-        raise KeyboardInterrupt(signal.Signals(signum).name)
+        _untaken.append(signum)
+        raise _interrupt(signum)
 
-    old = {sig: signal.signal(sig, stop) for sig in _stop_signals()}
+    _untaken.clear()
+    old = {sig: signal.signal(sig, stop) for sig in _stop_signals(signal.SIGINT)}
+    hook = sys.unraisablehook
+    sys.unraisablehook = _dropping_lost_stops(hook)
     try:
         yield
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
+        sys.unraisablehook = hook
+        _untaken.clear()

@@ -328,14 +328,13 @@ def test_ctrl_c_while_checking_in_process(tmp_path, capsys, monkeypatch):
 class _LostInterrupt:
     """Deleted, it takes a Ctrl-C where Python cannot raise it: a signal handler runs between any two
     bytecodes, also inside a ``__del__`` or a weakref callback (the import system's module locks have
-    one; a loaded CI machine hit that), where the exception is printed as "Exception ignored" and lost."""
+    one; a loaded CI machine hit that), where the exception is printed as "Exception ignored" and lost.
+    The handler is whichever is installed: the CLI's before the run, the runner's during it."""
 
     def __del__(self) -> None:
         import signal
 
-        from aerohumanoid.mission import cli
-
-        cli._interrupted(signal.SIGINT, None)
+        signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
 
 
 def test_a_ctrl_c_the_interpreter_loses_still_stops_the_command_quietly(tmp_path, capsys, monkeypatch, stub_world):
@@ -357,6 +356,28 @@ def test_a_ctrl_c_the_interpreter_loses_still_stops_the_command_quietly(tmp_path
     assert [c["robot"].closed for c in stub_world] == [True]  # the world it had built is closed
     monkeypatch.setattr(language, "load_mission", load)
     assert main(["run", write(tmp_path, WAIT), "--log", str(log), "--report", str(rep)]) == 0  # the next one runs
+
+
+def test_a_ctrl_c_python_loses_during_the_run_still_aborts_it(tmp_path, capsys, monkeypatch, stub_world):
+    """The runner raises a lost Ctrl-C again at its next tick: aborted, fallback, report, no traceback."""
+    from aerohumanoid.behaviors.wait import Wait
+
+    tick = Wait.tick
+
+    def loses_an_interrupt(self, ctx):
+        if abs(self.elapsed - 0.5) < 1e-6:
+            _LostInterrupt()
+        return tick(self, ctx)
+
+    monkeypatch.setattr(Wait, "tick", loses_an_interrupt)
+    rep = tmp_path / "r.json"
+    assert main(["run", write(tmp_path, WAIT), "--set", "s=3", "--log", str(tmp_path / "l.csv"),
+                 "--report", str(rep)]) == 1
+    r = json.loads(rep.read_text())
+    assert r["outcome"] == "aborted" and r["steps"][0]["message"] == "interrupted (Ctrl-C)", r
+    assert r["robot_time"] < 1.0  # stopped at once, not after the 3 s wait
+    err = capsys.readouterr().err
+    assert "Traceback" not in err and "Exception ignored" not in err, err
 
 
 # ---- outputs never destroy inputs, and are probed before the world is built (items 4, 5) ---------
