@@ -103,7 +103,8 @@ def _dropping_lost_stops(hook: Any) -> Any:
 @contextmanager
 def stop_signals() -> Iterator[None]:
     """Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt while a run is on (main thread only), and one
-    that Python lost is raised again by :func:`check`."""
+    that Python lost is raised again by :func:`check`. One the process ignores stays ignored: ``nohup``'s
+    SIGHUP, a sweep worker's Ctrl-C (the parent stops the sweep; mission/sweep_pool.py)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -113,7 +114,8 @@ def stop_signals() -> Iterator[None]:
         raise _interrupt(signum)
 
     _untaken.clear()
-    old = {sig: signal.signal(sig, stop) for sig in _stop_signals(signal.SIGINT)}
+    old = {sig: signal.signal(sig, stop) for sig in _stop_signals(signal.SIGINT)
+           if signal.getsignal(sig) is not signal.SIG_IGN}
     hook = sys.unraisablehook
     sys.unraisablehook = _dropping_lost_stops(hook)
     try:

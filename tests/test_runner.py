@@ -352,3 +352,22 @@ def test_realtime_paces_to_the_wall_clock(tmp_path, monkeypatch):
     run("mission: rt\nsteps:\n  - wait: {seconds: 0.05}\n", tmp_path, realtime=True)
     # 5 ticks waited, the sixth ends the step; each is paced to its robot time
     assert len(sleeps) == 6 and sleeps[-1] == pytest.approx(0.06)
+
+
+def test_a_signal_the_process_ignores_stays_ignored_during_the_run(tmp_path):
+    """``nohup`` ignores SIGHUP and a sweep's worker Ctrl-C (its parent stops the sweep): the run leaves
+    them so, and still makes SIGTERM stop it like Ctrl-C."""
+    import signal
+
+    seen = []
+    robot = StubRobot(on_step=lambda r: seen.append(
+        (signal.getsignal(signal.SIGINT), signal.getsignal(signal.SIGHUP), signal.getsignal(signal.SIGTERM))))
+    old = {s: signal.signal(s, signal.SIG_IGN) for s in (signal.SIGINT, signal.SIGHUP)}
+    try:
+        result, _, _, _ = run("mission: w\nsteps:\n  - wait: {seconds: 0.05}\n", tmp_path, robot)
+        assert signal.getsignal(signal.SIGINT) is signal.SIG_IGN  # and given back so
+    finally:
+        for s, h in old.items():
+            signal.signal(s, h)
+    assert result.outcome == "succeeded" and seen
+    assert all(i is signal.SIG_IGN and h is signal.SIG_IGN and callable(t) for i, h, t in seen), seen
