@@ -42,21 +42,11 @@ def _interrupted(signum: int, frame: object) -> None:
     raise _Interrupted
 
 
-def _swallowed_interrupts(hook: Any) -> Any:
-    """``sys.unraisablehook`` that drops an _Interrupted raised where Python cannot raise it: a signal
-    handler runs between any two bytecodes, also inside a weakref callback or ``__del__`` (the import
-    system's module locks have one), and an exception there is printed with a traceback and lost. The
-    flag keeps it, and :func:`_check_interrupted` acts on it."""
-
-    def unraisable(u: Any) -> None:
-        if not isinstance(u.exc_value, _Interrupted):
-            hook(u)
-
-    return unraisable
-
-
 def _check_interrupted() -> None:
-    """Raise the Ctrl-C the interpreter lost (see :func:`_swallowed_interrupts`): nothing starts after it."""
+    """Raise a Ctrl-C the interpreter lost: a signal handler runs between any two bytecodes, also inside
+    a weakref callback or ``__del__`` (the import system's module locks have one), where the _Interrupted
+    it raises is lost (and, but for :func:`main`'s unraisablehook, printed with a traceback); the flag
+    keeps it. Nothing starts after it."""
     if _SIGINT_SEEN:
         raise _Interrupted
 
@@ -505,8 +495,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     except ValueError:  # not the main thread
         previous = None
     hook = sys.unraisablehook
-    sys.unraisablehook = _swallowed_interrupts(hook)
     try:
+        from aerohumanoid.mission.signals import dropping  # the standard library only
+
+        sys.unraisablehook = dropping(_Interrupted, hook)
         code = _main(argv)
         if previous is not None and signal.getsignal(signal.SIGINT) is _interrupted:
             _check_interrupted()  # the command ran to its end past a Ctrl-C the interpreter lost

@@ -90,11 +90,13 @@ def check() -> None:
         raise _interrupt(_untaken[0])
 
 
-def _dropping_lost_stops(hook: Any) -> Any:
-    """``sys.unraisablehook`` that drops a lost KeyboardInterrupt (kept in :data:`_untaken`), not its traceback."""
+def dropping(kind: type[BaseException], hook: Any) -> Any:
+    """``sys.unraisablehook`` that passes everything to ``hook`` but an exception of ``kind``: one a signal
+    handler raised where Python cannot raise it (see :data:`_untaken`), printed with a traceback and
+    lost; the caller has kept the signal and acts on it (:func:`check`, the CLI's check before a run)."""
 
     def unraisable(u: Any) -> None:
-        if not isinstance(u.exc_value, KeyboardInterrupt):
+        if not isinstance(u.exc_value, kind):
             hook(u)
 
     return unraisable
@@ -117,7 +119,7 @@ def stop_signals() -> Iterator[None]:
     old = {sig: signal.signal(sig, stop) for sig in _stop_signals(signal.SIGINT)
            if signal.getsignal(sig) is not signal.SIG_IGN}
     hook = sys.unraisablehook
-    sys.unraisablehook = _dropping_lost_stops(hook)
+    sys.unraisablehook = dropping(KeyboardInterrupt, hook)
     try:
         yield
     finally:
