@@ -108,6 +108,8 @@ def _run(sweep: Any, args: argparse.Namespace) -> int:
         TimeRemainingColumn,
     )
 
+    from aerohumanoid.mission.signals import check, stop_signals, taken
+
     console = Console(stderr=True, highlight=False, soft_wrap=True, emoji=False)
     where = f"Ray at {args.ray}" if args.ray else f"{args.workers or os.cpu_count() or 1} local workers"
     timeout = sweep.task(0).timeout
@@ -124,20 +126,21 @@ def _run(sweep: Any, args: argparse.Namespace) -> int:
         bar["id"] = progress.add_task("runs", total=todo, failed=0)
 
     def on_result(row: dict[str, Any]) -> None:
+        check()  # a stop signal Python lost, if any (mission/signals.py)
         bar["failed"] = bar.get("failed", 0) + (row["outcome"] != "succeeded")
         progress.update(bar["id"], advance=1, failed=bar["failed"])
         if row["outcome"] in ("error", "invalid"):
             progress.console.print(f"[yellow]run {row['run']}: {row['outcome']}: {row['message'][:200]}")
 
-    try:
-        with progress:
+    try:  # Ctrl-C, SIGTERM (a cluster's scheduler) and SIGHUP stop the sweep alike
+        with progress, stop_signals():
             summary = sweep.run(workers=args.workers, ray_address=args.ray, ray_pip=not args.ray_no_pip,
                                 on_start=on_start, on_result=on_result)
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as e:
         from aerohumanoid.mission.sweep import read_rows
 
         done = len(read_rows(sweep.out))
-        _err(f"interrupted: {done} of {sweep.runs} runs are done and kept in {sweep.out}; "
+        _err(f"{taken(e)}: {done} of {sweep.runs} runs are done and kept in {sweep.out}; "
              "rerun the same command to resume")
         return 1
     except Exception as e:  # Ray could not start or connect, a worker pool could not start, ...

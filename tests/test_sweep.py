@@ -219,9 +219,11 @@ RESUME_RUNS = 8
 """Runs of the interrupted sweep: Ctrl-C comes once 3 are done, so the resume has the rest to run."""
 
 
-def test_resume_after_ctrl_c(tmp_path):
-    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it) stops the sweep with the finished
-    runs kept; the same command then runs only the rest, and the result equals an uninterrupted sweep."""
+@pytest.mark.parametrize("stop", ["ctrl-c", "sigterm"])
+def test_resume_after_ctrl_c(tmp_path, stop):
+    """Ctrl-C (SIGINT to the whole process group, as a terminal sends it), or SIGTERM to the sweep alone (as
+    a cluster's scheduler sends it), stops the sweep with the finished runs kept; the same command then
+    runs only the rest, and the result equals an uninterrupted sweep."""
     file = write(tmp_path, WAIT)
     out = tmp_path / "o"
     args = sweep_cli(file, "--runs", str(RESUME_RUNS), "--vary", "params.s=uniform(0.5, 0.9)", "--workers", "1",
@@ -230,10 +232,14 @@ def test_resume_after_ctrl_c(tmp_path):
     deadline = time.monotonic() + 60
     while len(read_rows(out)) < 3 and time.monotonic() < deadline and proc.poll() is None:
         time.sleep(0.05)
-    os.killpg(proc.pid, signal.SIGINT)
+    if stop == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)
+    else:
+        proc.send_signal(signal.SIGTERM)
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 1, err
-    assert "interrupted:" in err and "rerun the same command to resume" in err and "Traceback" not in err
+    said = "interrupted (Ctrl-C):" if stop == "ctrl-c" else "stopped by SIGTERM:"
+    assert said in err and "rerun the same command to resume" in err and "Traceback" not in err, err
     first = read_rows(out)
     assert 3 <= len(first) < RESUME_RUNS and all(r["outcome"] == "succeeded" for r in first)
     again = subprocess.run(args, capture_output=True, text=True, timeout=120)
