@@ -92,14 +92,26 @@ class DualArmSolution:
 
 
 _EYE3 = np.eye(3)
+_WEIGHTS = np.array([[W_POSITION], [W_CLOSING], [W_POINTING]])
+"""(3, 1) the tasks' weights, in their rows' order, for (…, task, 3) arrays."""
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """``np.cross(a, b)`` over the last axis of (…, 3) arrays (broadcast), with the same products and
-    differences, without np.cross's axis handling (most of its cost at these sizes)."""
+    differences, without np.cross's axis handling (most of its cost at these sizes), written in place."""
     a0, a1, a2 = a[..., 0], a[..., 1], a[..., 2]
     b0, b1, b2 = b[..., 0], b[..., 1], b[..., 2]
-    return np.stack([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0], axis=-1)
+    out = np.empty(np.broadcast_shapes(a.shape, b.shape))
+    out[..., 0] = a1 * b2 - a2 * b1
+    out[..., 1] = a2 * b0 - a0 * b2
+    out[..., 2] = a0 * b1 - a1 * b0
+    return out
+
+
+def _norms(x: np.ndarray) -> np.ndarray:
+    """(n,) the rows' Euclidean norms of real (n, m) ``x``: ``np.linalg.norm(x, axis=1)``'s sum, in its
+    order, without its argument handling."""
+    return np.sqrt(np.add.reduce(x * x, axis=1))
 
 
 class ArmChain:
@@ -167,40 +179,54 @@ class ArmChain:
         return (np.asarray(target.position, float), ct / np.linalg.norm(ct),
                 None if at is None else at / np.linalg.norm(at))
 
-    def _frames_batch(self, Q: np.ndarray, torso_angle: float) -> tuple[np.ndarray, np.ndarray]:  # noqa: N803
+    def _frames_batch(self, Q: np.ndarray, torso_angle: float,  # noqa: N803
+                      base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(joint frames (n, 5, 4, 4), finger frames (n, 4, 4)) of n postures ``Q`` (n, 5) at once: every
         link's rotation in one Rodrigues pass (c I + s [k]× + (1 − c) k kᵀ, which rounds as
-        :func:`~aerohumanoid.control.model.transform` does), then the chain's five products."""
+        :func:`~aerohumanoid.control.model.transform` does), then the chain's five products. ``base``:
+        the torso's frame at ``torso_angle``, if the caller has it already."""
         c, s_ = np.cos(Q)[:, :, None, None], np.sin(Q)[:, :, None, None]
         local = np.zeros((len(Q), 5, 4, 4))
         local[:, :, :3, :3] = c * _EYE3 + s_ * self._skew + (1.0 - c) * self._outer
         local[:, :, :3, 3] = self._origins
         local[:, :, 3, 3] = 1.0
         out = np.empty_like(local)
-        T = transform(self._torso.axis, torso_angle, self._torso.origin)
+        T = self._base(torso_angle) if base is None else base
         for j in range(5):
             T = out[:, j] = T @ local[:, j]
         return out, T @ self._finger_local
 
+    def _base(self, torso_angle: float) -> np.ndarray:
+        """(4, 4) the torso's frame (the chain's first) at ``torso_angle``."""
+        return transform(self._torso.axis, torso_angle, self._torso.origin)
+
     def _residual_batch(self, Q: np.ndarray, torso_angle: float,  # noqa: N803
-                        goal: tuple[np.ndarray, np.ndarray, np.ndarray | None]) -> tuple[np.ndarray, np.ndarray]:
+                        goal: tuple[np.ndarray, np.ndarray, np.ndarray | None],
+                        base: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
         """(weighted task errors (n, m), their Jacobians (n, m, 5)) of n postures ``Q`` (n, 5) for ``goal`` =
-        (position, unit closing, unit pointing or None)."""
-        frames, F = self._frames_batch(Q, torso_angle)
+        (position, unit closing, unit pointing or None); ``base`` as for :meth:`_frames_batch`. The tasks'
+        rows, each task's three in one array: position, closing, then pointing; every Jacobian column is
+        a joint axis crossed with the task's lever (grip point − joint origin) or direction, all of them
+        in one cross product."""
+        frames, F = self._frames_batch(Q, torso_angle, base)
         R = F[:, :3, :3]
         p = R @ self._pad + F[:, :3, 3]  # (n, 3)
         c = R @ self._close_local
         axes = np.einsum("njab,jb->nja", frames[:, :, :3, :3], self._axes)  # (n, 5, 3) joint axes
-        origins = frames[:, :, :3, 3]
         position, closing, pointing = goal
-        e = [W_POSITION * (position - p), W_CLOSING * (closing - c)]
-        J = [W_POSITION * _cross(axes, p[:, None, :] - origins), W_CLOSING * _cross(axes, c[:, None, :])]
+        n, k = len(Q), 2 if pointing is None else 3
+        e = np.empty((n, k, 3))
+        lever = np.empty((n, 5, k, 3))  # per joint and task: what the joint axis is crossed with
+        e[:, 0] = W_POSITION * (position - p)
+        e[:, 1] = W_CLOSING * (closing - c)
+        lever[:, :, 0] = p[:, None, :] - frames[:, :, :3, 3]
+        lever[:, :, 1] = c[:, None, :]
         if pointing is not None:
             a = -R[:, :, 2]
-            e.append(W_POINTING * (pointing - a))
-            J.append(W_POINTING * _cross(axes, a[:, None, :]))
-        # J parts are (n, 5, 3): joint by task row; stacked to (n, m, 5)
-        return np.concatenate(e, axis=1), np.concatenate(J, axis=2).transpose(0, 2, 1)
+            e[:, 2] = W_POINTING * (pointing - a)
+            lever[:, :, 2] = a[:, None, :]
+        J = _cross(axes[:, :, None, :], lever) * _WEIGHTS[:k]  # (n, 5, k, 3): joint by task row
+        return e.reshape(n, 3 * k), J.reshape(n, 5, 3 * k).transpose(0, 2, 1)
 
     def solve(self, target: GripTarget, torso_angle: float, q0: np.ndarray | None = None,
               iterations: int = 150) -> ArmSolution:
@@ -213,23 +239,24 @@ class ArmChain:
         goal = self._goal(target)
         damping = DAMPING**2 * np.eye(9 if target.pointing is not None else 6)
         lo, hi = self.limits[:, 0], self.limits[:, 1]
+        base = self._base(torso_angle)
         Q = np.clip(np.array(self.starts(q0)), lo, hi)  # noqa: N806
         before = np.full_like(Q, np.nan)  # each start's posture a step before its last (none yet)
         active = np.arange(len(Q))
         for _ in range(iterations):
             now = Q[active]
-            e, J = self._residual_batch(now, torso_angle, goal)
+            e, J = self._residual_batch(now, torso_angle, goal, base)
             Jt = J.transpose(0, 2, 1)
             dq = (Jt @ np.linalg.solve(J @ Jt + damping, e[:, :, None]))[:, :, 0]
             moved = np.clip(now + dq, lo, hi)
-            step = np.linalg.norm(moved - now, axis=1)  # as clipped: a start pinned at a limit stops
-            swing = np.linalg.norm(moved - before[active], axis=1)  # NaN at first: not back
+            step = _norms(moved - now)  # as clipped: a start pinned at a limit stops
+            swing = _norms(moved - before[active])  # NaN at first: not back
             before[active] = now
             Q[active] = moved
             active = active[(step >= STILL) & ~(swing < STILL)]
             if not len(active):
                 break
-        costs = np.linalg.norm(self._residual_batch(Q, torso_angle, goal)[0], axis=1)
+        costs = _norms(self._residual_batch(Q, torso_angle, goal, base)[0])
         return self.solution(Q[int(np.argmin(costs))], target, torso_angle)
 
     @staticmethod
