@@ -320,9 +320,10 @@ def test_ctrl_c_while_checking_in_process(tmp_path, capsys, monkeypatch):
         time.sleep(5)
 
     monkeypatch.setattr(language, "load_mission", interrupted)
+    before = signal.getsignal(signal.SIGINT)  # SIG_IGN under `pytest &` in a script: bash ignores it there
     assert main(["validate", str(FIX / "valid_min.yaml")]) == 130
     assert capsys.readouterr().err == "mission: interrupted before the run started; nothing ran\n"
-    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # given back
+    assert signal.getsignal(signal.SIGINT) is before  # given back
 
 
 class _LostInterrupt:
