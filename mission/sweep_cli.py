@@ -108,7 +108,7 @@ def _run(sweep: Any, args: argparse.Namespace) -> int:
         TimeRemainingColumn,
     )
 
-    from aerohumanoid.mission.signals import check, stop_signals, taken
+    from aerohumanoid.mission.signals import stop_signals, taken
 
     console = Console(stderr=True, highlight=False, soft_wrap=True, emoji=False)
     where = f"Ray at {args.ray}" if args.ray else f"{args.workers or os.cpu_count() or 1} local workers"
@@ -126,7 +126,6 @@ def _run(sweep: Any, args: argparse.Namespace) -> int:
         bar["id"] = progress.add_task("runs", total=todo, failed=0)
 
     def on_result(row: dict[str, Any]) -> None:
-        check()  # a stop signal Python lost, if any (mission/signals.py)
         bar["failed"] = bar.get("failed", 0) + (row["outcome"] != "succeeded")
         progress.update(bar["id"], advance=1, failed=bar["failed"])
         if row["outcome"] in ("error", "invalid"):

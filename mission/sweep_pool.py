@@ -24,6 +24,7 @@ from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Any
 
+from aerohumanoid.mission.signals import check
 from aerohumanoid.mission.sweep import Task, error_row
 
 Got = Callable[[dict[str, Any]], None]
@@ -34,6 +35,9 @@ PRELOAD = ["aerohumanoid.mission.sweep", "aerohumanoid.mission.runner", "aerohum
            "aerohumanoid.perception"]
 """Imported once by the fork server, so a new worker starts fast (not the worlds: PyBullet prints a
 banner on import, which a worker sends to /dev/null instead)."""
+WAKE = 0.2
+"""s, the longest the parent waits for a result before it looks again: at runs past their timeout, and
+at a stop signal the interpreter lost."""
 
 
 def _worker_main(conn: Connection, execute_fn: Execute) -> None:
@@ -95,7 +99,8 @@ def run_local(tasks: Sequence[Task], got: Got, *, workers: int, execute_fn: Exec
                     w.task, w.started = queue.popleft(), time.monotonic()
                     w.conn.send(w.task)
             busy = [w for w in pool if w.task is not None]
-            wait([x for w in busy for x in (w.conn, w.proc.sentinel)], timeout=0.2)
+            wait([x for w in busy for x in (w.conn, w.proc.sentinel)], timeout=WAKE)
+            check()  # a stop signal Python lost (mission/signals.py): at once, not after the next run
             now = time.monotonic()
             for i, w in enumerate(pool):
                 if w.task is None:
@@ -217,7 +222,8 @@ def _ray_loop(ray: Any, remote: Any, tasks: Sequence[Task], got: Got, cpus: int)
             while queue and len(flying) < cpus:
                 t = queue.popleft()
                 flying[remote.remote(t)] = (t, time.monotonic())
-            ready, _ = ray.wait(list(flying), num_returns=1, timeout=0.2)
+            ready, _ = ray.wait(list(flying), num_returns=1, timeout=WAKE)
+            check()
             now = time.monotonic()
             for ref in ready:
                 task, start = flying.pop(ref)

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import pytest
 import stub_robot
+from lost_signal import LostInterrupt
 from stub_robot import StubRobot
 
 import aerohumanoid.worlds
@@ -326,25 +327,13 @@ def test_ctrl_c_while_checking_in_process(tmp_path, capsys, monkeypatch):
     assert signal.getsignal(signal.SIGINT) is before  # given back
 
 
-class _LostInterrupt:
-    """Deleted, it takes a Ctrl-C where Python cannot raise it: a signal handler runs between any two
-    bytecodes, also inside a ``__del__`` or a weakref callback (the import system's module locks have
-    one; a loaded CI machine hit that), where the exception is printed as "Exception ignored" and lost.
-    The handler is whichever is installed: the CLI's before the run, the runner's during it."""
-
-    def __del__(self) -> None:
-        import signal
-
-        signal.getsignal(signal.SIGINT)(signal.SIGINT, None)
-
-
 def test_a_ctrl_c_the_interpreter_loses_still_stops_the_command_quietly(tmp_path, capsys, monkeypatch, stub_world):
     import aerohumanoid.mission.language as language
 
     load = language.load_mission
 
     def loses_an_interrupt(*a, **k):
-        _LostInterrupt()
+        LostInterrupt()
         return load(*a, **k)
 
     monkeypatch.setattr(language, "load_mission", loses_an_interrupt)
@@ -367,7 +356,7 @@ def test_a_ctrl_c_python_loses_during_the_run_still_aborts_it(tmp_path, capsys, 
 
     def loses_an_interrupt(self, ctx):
         if abs(self.elapsed - 0.5) < 1e-6:
-            _LostInterrupt()
+            LostInterrupt()
         return tick(self, ctx)
 
     monkeypatch.setattr(Wait, "tick", loses_an_interrupt)

@@ -255,6 +255,33 @@ def test_resume_after_ctrl_c(tmp_path, stop):
     assert [{k: r[k] for k in keep} for r in rows] == [{k: r[k] for k in keep} for r in read_rows(fresh.out)]
 
 
+def test_a_stop_signal_python_loses_stops_the_sweep_without_waiting_for_a_run(tmp_path, capsys, monkeypatch):
+    """A Ctrl-C that lands where Python drops it (a ``__del__``) while the sweep waits for its first run,
+    a minute of robot time: the sweep stops within a wait (0.2 s), with no run done, where it used to
+    wait for that run to finish."""
+    from lost_signal import LostInterrupt
+
+    from aerohumanoid.mission import sweep_pool
+
+    waits = []
+    wait = sweep_pool.wait
+
+    def losing_one(*args, **kwargs):
+        waits.append(1)
+        if len(waits) == 3:
+            LostInterrupt()
+        return wait(*args, **kwargs)
+
+    monkeypatch.setattr(sweep_pool, "wait", losing_one)
+    out = tmp_path / "o"
+    file = write(tmp_path, WAIT.replace("{s: 0.2, t: 1.0}", "{s: 60.0, t: 100.0}"))
+    assert main(["sweep", file, "--runs", "2", "--workers", "1", "-o", str(out)]) == 1
+    err = capsys.readouterr().err
+    assert "interrupted (Ctrl-C): 0 of 2 runs are done" in err and len(waits) == 3, (len(waits), err)
+    assert "Traceback" not in err and "Exception ignored" not in err, err
+    assert read_rows(out) == []
+
+
 def test_run_file_applies_values_through_the_checker(tmp_path):
     from aerohumanoid.mission.api import run_file
     from aerohumanoid.mission.errors import MissionInvalid
