@@ -189,7 +189,6 @@ class Runner:
                 self.behaviors[path] = b
         self.machine = self.compiled.machine(self.model)
         self._notify("on_start", self)
-        self._said_state()
         self._entered()
 
     def _tick(self) -> None:
@@ -243,13 +242,10 @@ class Runner:
         assert b is not None
         try:  # what _guard(leaf) does, without a context manager's per-tick cost
             outcome = b.step(self.ctx)
-        except KeyboardInterrupt:
-            self._flush_messages()
-            raise
         except Exception as e:
-            self._flush_messages()
             return Outcome.FAILED, _failure(e, leaf.step.key)
-        self._flush_messages()
+        finally:  # KeyboardInterrupt passes, after the notes
+            self._flush_messages()
         if outcome is None:
             self._sync_phase(leaf)
             return None, ""
@@ -267,17 +263,16 @@ class Runner:
         return outcome, leaf.behavior.message
 
     @contextmanager
-    def _guard(self, frame: _Frame, what: str = "") -> Iterator[list[str]]:
+    def _guard(self, frame: _Frame, what: str = "", flush: bool = True) -> Iterator[list[str]]:
         """Catch a behaviour's exception as a message (KeyboardInterrupt passes), then flush its notes."""
         failed: list[str] = []
         try:
             yield failed
-        except KeyboardInterrupt:
-            self._flush_messages()
-            raise
         except Exception as e:
             failed.append(_failure(e, what or frame.step.key))
-        self._flush_messages()
+        finally:
+            if flush:
+                self._flush_messages()
 
     def _sync_phase(self, leaf: _Frame) -> None:
         """Mirror ``behavior.phase`` into the machine's nested phase state."""
@@ -322,6 +317,10 @@ class Runner:
         self.model.trigger(trigger)  # type: ignore[attr-defined]
         self._said_state()
 
+    def _enter(self, trigger: str) -> None:
+        self.model.trigger(trigger)  # type: ignore[attr-defined]
+        self._entered()  # which says the state
+
     def _said_state(self) -> None:
         state = self.model.state
         self._say(escape(state), "bold cyan" if state in FINALS else "cyan")
@@ -336,16 +335,14 @@ class Runner:
         elif out in ("failed", "timeout") and frame.attempt <= step.retry:
             self._next_attempt = (step, frame.attempt + 1)
             self._say(f"retry {frame.attempt}/{step.retry} of {escape(step.path_str)}", "yellow")
-            self._fire(f"{RETRY}@{step.path_str}")
-            self._entered()
+            self._enter(f"{RETRY}@{step.path_str}")
             return
         route = self.compiled.table.route(step.path_str, out)
         assert route is not None, (step.path_str, out)  # the compiler routes every outcome of every step
         if route.target in ("fail", "abort") and not frame_is_nested(step):
             self.reason = "aborted" if route.target == "abort" else "failed"
             route = self._own_fallback(FALLBACK) or route
-        self._fire(route.trigger)
-        self._entered()
+        self._enter(route.trigger)
 
     def _own_fallback(self, kind: str) -> Any:
         """The route to the fallback of the innermost step the failure arose in that has its own."""
@@ -360,6 +357,7 @@ class Runner:
         state = self.model.state
         end = self.compiled.table.ends.get(state)
         if end is not None:
+            self._said_state()
             if end.of is None:
                 self._end(end.outcome)
                 return
@@ -385,14 +383,19 @@ class Runner:
         self.metrics.behavior = leaf.step.key
         self.metrics.segment = None
         leaf.behavior = self.behaviors[leaf.step.path_str]
-        with self._guard(leaf) as failed:
-            outcome = leaf.behavior.start(self.ctx)
-        if failed:
-            leaf.pending = (Outcome.FAILED, failed[0])
-        elif outcome is not None:
-            leaf.pending = self._checked(leaf, outcome)
-        else:
-            self._sync_phase(leaf)
+        try:  # the state is said once the behaviour has started: not a first phase its start moved on from
+            with self._guard(leaf, flush=False) as failed:
+                outcome = leaf.behavior.start(self.ctx)
+            if failed:
+                leaf.pending = (Outcome.FAILED, failed[0])
+            elif outcome is not None:
+                leaf.pending = self._checked(leaf, outcome)
+            else:
+                self._sync_phase(leaf)  # says the phase it moved to
+        finally:
+            if self.model.state == state:
+                self._said_state()
+            self._flush_messages()  # what the start said, after the state line
 
     def _stop(self, index: int, outcome: Outcome, message: str) -> None:
         """End ``frames[index]`` with ``outcome`` and every step inside it with ``aborted``."""
@@ -442,8 +445,7 @@ class Runner:
             if not in_fallback and route.dest != "aborted":
                 self._say("interrupted: running the fallback (Ctrl-C again to skip it)", "bold red")
             self.reason = "aborted"
-            self._fire(route.trigger)
-            self._entered()
+            self._enter(route.trigger)
         except KeyboardInterrupt:
             self._end("aborted")
         except Exception as e:

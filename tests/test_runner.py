@@ -371,3 +371,31 @@ def test_a_signal_the_process_ignores_stays_ignored_during_the_run(tmp_path):
             signal.signal(s, h)
     assert result.outcome == "succeeded" and seen
     assert all(i is signal.SIG_IGN and h is signal.SIG_IGN and callable(t) for i, h, t in seen), seen
+
+
+def test_a_fallback_that_starts_past_its_first_phase_is_said_in_the_phase_it_starts_in(tmp_path):
+    """On the feet with the rotors on, ``safe_stop`` begins at ``stand_down``: the console and the observers
+    see that phase, never its first (``prepare``, which the machine passes through at the same instant
+    and which never runs), and the state line comes before what the fallback's start says."""
+    from aerohumanoid.control.types import FlightMode, FlightSetpoint
+
+    class States:
+        def __init__(self) -> None:
+            self.seen: list[str] = []
+
+        def on_state(self, t: float, state: str) -> None:
+            self.seen.append(state)
+
+    def rotors_on(robot: StubRobot) -> None:
+        robot.setpoint = FlightSetpoint(FlightMode.POSE)
+
+    states = States()
+    result, _, out, _ = run("mission: t\nsteps:\n  - script: {ticks: 3, outcome: failed}\n", tmp_path,
+                            StubRobot(on_step=rotors_on), observers=[states])
+    assert "fallback/safe_stop/stand_down" in states.seen, states.seen
+    assert not any(s.startswith("fallback/safe_stop/prepare") for s in states.seen), states.seen
+    assert "safe_stop/prepare" not in out, out
+    lines = out.splitlines()
+    said = next(i for i, line in enumerate(lines) if "fallback/safe_stop/stand_down" in line)
+    assert "safe stop: on the feet with the rotors on" in lines[said + 1], out
+    assert result.report["steps"][-1]["name"] == "fallback/safe_stop"
