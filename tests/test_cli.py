@@ -274,7 +274,8 @@ def test_ctrl_c_while_importing_parsing_or_checking_exits_130_quietly(delay):
 
 def test_ctrl_c_before_the_runner_starts_writes_nothing_and_after_it_aborts(tmp_path):
     hover = (Path(__file__).parent.parent / "missions" / "hover.yaml").read_text()
-    mission = write(tmp_path, hover.replace("hover: 30", "hover: 600"))  # still hovering 4 s in
+    mission = write(tmp_path, hover.replace("hover: 30", "hover: 600").replace("timeout: 60", "timeout: 900"))
+    # still hovering 4 s in, however fast the run (the step's own timeout of 60 s ended it at ~4 s at ×20)
     codes = set()
     for delay in (0.0, 0.3, 4.0):
         log, rep = tmp_path / f"l{delay}.csv", tmp_path / f"r{delay}.json"
