@@ -169,6 +169,9 @@ class FoxglovePublisher:
     ``images``: also the head camera's stereo pairs (JPEG) whenever the robot takes one.
     ``state_rate``: Hz of the frame-transform, joint, setpoint and contact channels."""
 
+    tap_detections = True
+    """Whether :meth:`on_start` taps perception's detections (not where another process sends them)."""
+
     def __init__(self, context: foxglove.Context | None = None, *, images: bool = True,
                  state_rate: float = STATE_RATE) -> None:
         self.context = context or foxglove.Context()
@@ -213,7 +216,7 @@ class FoxglovePublisher:
     def on_start(self, runner: Runner) -> None:
         self.backend = runner.backend
         self._t0 = float(self.backend.time)
-        self._epoch_ns = time.time_ns()
+        self._epoch_ns = getattr(runner, "epoch_ns", None) or time.time_ns()  # the run's process's, if it sent it
         dt = float(runner.ctx.dt)
         self._every = max(1, round(1.0 / (dt * self.state_rate))) if self.state_rate > 0 else 0
         model = self.backend.model
@@ -222,7 +225,7 @@ class FoxglovePublisher:
         self._camera_tf = self._camera_transforms(model)
         if self.images and hasattr(self.backend, "image_hooks"):
             self.backend.image_hooks.append(self._on_images)
-        if getattr(self.backend, "camera", None) is not None:  # no camera, no detections (nor OpenCV)
+        if self.tap_detections and getattr(self.backend, "camera", None) is not None:  # no camera, none
             _tap_detections(self._on_detections)
         try:  # the telemetry channel before the first tick: live clients see it with the others
             self._telemetry_channel({"t": self._t0, "state": "", **self.backend.telemetry()})
@@ -467,11 +470,17 @@ def build_observers(args: argparse.Namespace, log_path: Path) -> tuple[list[RunO
             return [], f"cannot write {path}: it is a directory"
         if path.resolve() == log_path.resolve():
             return [], f"the record and the log cannot both be {path}"
-        try:
-            publisher = McapRecorder(path, images=images)
+        try:  # its own process, unless --live shares it with the live server
+            if getattr(args, "live", False):
+                publisher = McapRecorder(path, images=images)
+            else:
+                from aerohumanoid.mission.record_process import RecordProcess
+
+                observers.append(RecordProcess(path, images=images))
         except Exception as e:
             return [], f"cannot write {path}: {e}"
-        observers.append(publisher)
+        if publisher is not None:
+            observers.append(publisher)
     if getattr(args, "live", False):
         from aerohumanoid.mission.live import LiveServer
 
