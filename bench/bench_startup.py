@@ -5,11 +5,14 @@ shipped mission, with a cold and a warm design cache, against a baseline revisio
 Each measurement starts `python -m aerohumanoid.mission.entry run FILE` (what the `mission` script
 runs) and times, from just before the process is started, two lines it prints: `NAME: N steps in world
 ...` (the mission is checked, the world is about to be built) and the runner's first state line
-`[    0.00 s] ...`, which it prints after every behaviour's setup, just before the first tick. The
-process is then killed: only the start-up is measured. Outputs, control sockets and caches live in a
-temporary folder; the design cache is `AEROHUMANOID_CACHE_DIR` (cold: an empty folder each time;
-warm: the folder a previous run of that mission filled; both for the baseline too, where a
-baseline from before the cache shows the same figure twice).
+`[    0.00 s] ...`, which it prints after every behaviour's setup and the first step's start (a
+`pick` plans its grip there), just before the first tick. Before de83523 it printed that line
+before the first step's start, so a baseline older than that times place_on_wall and transport
+without their grip plan (~80-100 ms). The process is then killed: only the start-up is measured.
+Outputs, control sockets and caches live in a temporary folder; the design cache is
+`AEROHUMANOID_CACHE_DIR` (cold: an empty folder each time; warm: the folder a previous run of that
+mission filled; both for the baseline too, where a baseline from before the cache shows the same
+figure twice).
 
 The baseline is a git revision (default: the commit before the start-up work) unpacked into a
 temporary folder and put first on PYTHONPATH, so both trees run on the same interpreter, packages
