@@ -2,6 +2,7 @@
 
     python bench/bench_missions.py [missions/NAME.yaml ...] [--seeds N] [--contact-rate-always]
     python bench/bench_missions.py missions/transport.yaml --baseline REV [--rounds 3]
+    python bench/bench_missions.py --record [--baseline REV]    # with the MCAP record, as mission run writes it
 
 Runs each mission through the same runner as ``mission run`` (PyBullet p.DIRECT, camera on) and
 prints robot time, wall time, real-time factor and the report's hover metrics; then the start-up
@@ -14,6 +15,10 @@ on REV's tree and once on this one, each in a process of its own (REV unpacked a
 does it, first on PYTHONPATH), the order flipped from round to round, and prints each run, then the
 medians and their ratio. On a shared machine only such a comparison says what a change did: the
 machine's own speed drifts by more than most changes.
+
+``--record`` adds the MCAP record that ``mission run`` writes (each tree's own ``build_observers``:
+this tree's record is a process of its own, docs/recording.md), into a temporary folder. The wall
+time then takes in the wait at the end for the file; the CPU figures are this process's alone.
 """
 
 from __future__ import annotations
@@ -39,7 +44,7 @@ from aerohumanoid.worlds import create
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def run_once(path: Path, seed: int, contact_rate_always: bool = False) -> dict:
+def run_once(path: Path, seed: int, contact_rate_always: bool = False, record: bool = False) -> dict:
     compiled = compile_mission(load_mission(path))
     m = compiled.mission
     backend = create(m.world, m.world_params, m.robot, seed, False, camera=load_calibration())
@@ -53,8 +58,17 @@ def run_once(path: Path, seed: int, contact_rate_always: bool = False) -> dict:
 
     with tempfile.TemporaryDirectory() as tmp:
         t0, c0 = time.perf_counter(), time.process_time()
+        observers: list[object] = [FirstTick()]
+        if record:  # the record mission run writes, as this tree writes it
+            from aerohumanoid.mission.record import build_observers
+
+            opts = argparse.Namespace(no_record=False, record=None, no_images=False, live=False, live_port=0)
+            recorders, problem = build_observers(opts, Path(tmp) / "log.csv")
+            if problem:
+                raise RuntimeError(problem)
+            observers += recorders
         result = Runner(compiled, backend, log_path=Path(tmp) / "log.csv", report_path=Path(tmp) / "r.json",
-                        console=Console(file=io.StringIO()), observers=[FirstTick()]).run()
+                        console=Console(file=io.StringIO()), observers=observers).run()
         wall, cpu = time.perf_counter() - t0, time.process_time() - c0
     backend.close()
     r = result.report
@@ -63,13 +77,13 @@ def run_once(path: Path, seed: int, contact_rate_always: bool = False) -> dict:
             "startup": startup, "ticks_cpu": cpu - startup_cpu, "metrics": r["metrics"]}
 
 
-def _child(path: Path, seed: int, tree: Path | None) -> dict:
+def _child(path: Path, seed: int, tree: Path | None, record: bool = False) -> dict:
     """:func:`run_once` in a process of its own, on ``tree``'s package (None: this tree's)."""
     env = dict(os.environ)
     if tree is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(tree), *filter(None, [env.get("PYTHONPATH")])])
-    r = subprocess.run([sys.executable, __file__, str(path), "--json", "--seed", str(seed)], env=env,
-                       capture_output=True, text=True)
+    r = subprocess.run([sys.executable, __file__, str(path), "--json", "--seed", str(seed),
+                        *(["--record"] if record else [])], env=env, capture_output=True, text=True)
     lines = [ln for ln in r.stdout.splitlines() if ln.startswith("{")]
     if r.returncode or not lines:
         raise RuntimeError(f"{path.stem} on {'the baseline' if tree else 'this tree'}: exit {r.returncode}: "
@@ -77,7 +91,7 @@ def _child(path: Path, seed: int, tree: Path | None) -> dict:
     return json.loads(lines[-1])
 
 
-def compare(paths: list[Path], baseline: str, rounds: int) -> None:
+def compare(paths: list[Path], baseline: str, rounds: int, record: bool = False) -> None:
     """Each round, every mission on ``baseline``'s tree and on this one, order flipped each round."""
     from bench_startup import shim, unpack
 
@@ -90,7 +104,7 @@ def compare(paths: list[Path], baseline: str, rounds: int) -> None:
             for path in paths:
                 order = [("baseline", tree), ("this tree", None)]
                 for name, where in order if k % 2 == 0 else order[::-1]:
-                    res = _child(path, 0, where)
+                    res = _child(path, 0, where, record)
                     rtf = res["robot_time"] / res["wall"]
                     tick = res["robot_time"] / res["ticks_cpu"] if res["ticks_cpu"] > 0 else float("nan")
                     got.setdefault((path.stem, name), []).append((rtf, tick))
@@ -113,17 +127,18 @@ def main() -> None:
                     help="step physics at the contact rate in free flight and on the wheels too (to compare)")
     ap.add_argument("--baseline", metavar="REV", help="compare with this git revision, run by run (see above)")
     ap.add_argument("--rounds", type=int, default=3, help="rounds of the comparison (default 3)")
+    ap.add_argument("--record", action="store_true", help="with the MCAP record mission run writes (see above)")
     ap.add_argument("--json", action="store_true", help=argparse.SUPPRESS)  # one run, as JSON (compare's child)
     ap.add_argument("--seed", type=int, default=0, help=argparse.SUPPRESS)
     args = ap.parse_args()
     paths = args.missions or sorted(p for p in (ROOT / "missions").glob("*.yaml") if not p.name.endswith(".test.yaml"))
     if args.json:
-        res = run_once(paths[0], args.seed, args.contact_rate_always)
+        res = run_once(paths[0], args.seed, args.contact_rate_always, args.record)
         res["outcome"] = str(getattr(res["outcome"], "value", res["outcome"]))
         print(json.dumps({k: v for k, v in res.items() if k != "metrics"}))
         return
     if args.baseline:
-        compare(paths, args.baseline, args.rounds)
+        compare(paths, args.baseline, args.rounds, args.record)
         return
     print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs")
     print(f"{'mission':16} {'seed':>4} {'outcome':10} {'robot s':>8} {'wall s':>7} {'RTF':>6} {'start s':>7} "
@@ -132,7 +147,7 @@ def main() -> None:
         rtfs = []
         for seed in range(args.seeds):
             try:
-                res = run_once(path, seed, args.contact_rate_always)
+                res = run_once(path, seed, args.contact_rate_always, args.record)
             except Exception as e:  # a mission that cannot run yet is reported, not fatal to the bench
                 print(f"{path.stem:16} {seed:>4} cannot run: {type(e).__name__}: {e}")
                 break
