@@ -4,12 +4,11 @@ The ``transitions`` machine built from the routing table (:mod:`mission.compiler
 current state, and the runner only fires its triggers: a step's outcome (``outcome@step``), its
 ``retry``, a phase change, or ``abort``. Every state the machine enters is looked up in the
 compiled mission (the steps it is inside, an end of a sequence or of the mission), never parsed
-from its name. docs/architecture.md ("The tick") describes the loop:
-
-each control tick, the active behaviour is stepped (``start`` once when its step is entered,
-``step`` → Outcome | None, ``finish`` when it ends; ``setup`` once per run, before anything moves),
-then ``backend.step()``, then one log row. Timeouts are measured in robot time (``backend.time``)
-and do not count paused time.
+from its name. docs/architecture.md ("The tick") describes the loop: each control tick, the active
+behaviour is stepped (``start`` once when its step is entered, ``step`` → Outcome | None,
+``finish`` when it ends; ``setup`` once per run, before anything moves), then ``backend.step()``,
+then one log row, which the log, the metrics and the observers all get or none of them get.
+Timeouts are measured in robot time (``backend.time``) and do not count paused time.
 
 Ctrl-C, SIGTERM and SIGHUP abort the active step and run the fallback; a second one skips the rest
 of the fallback. A behaviour that raises, or returns an outcome it does not declare, ends its step
@@ -38,7 +37,7 @@ from aerohumanoid.mission.logwriter import LogWriter
 from aerohumanoid.mission.metrics import MetricsRecorder
 from aerohumanoid.mission.observers import RunObserver, notify
 from aerohumanoid.mission.report import StepRecord, describe_left, leave_safe, write_report
-from aerohumanoid.mission.signals import check, held, release, stop_signals, taken
+from aerohumanoid.mission.signals import check, defer, held, release, resume, stop_signals, taken
 from aerohumanoid.mission.steps import Step, declared_outcomes, unimplemented
 
 __all__ = ["RunResult", "Runner", "StepRecord", "declared_outcomes", "run_mission", "unimplemented"]
@@ -199,8 +198,6 @@ class Runner:
             self.backend.step()
             s = self.backend.state()
             self.ctx.trail.add(s.mode, s.position)
-        except KeyboardInterrupt:
-            raise
         except Exception as e:  # the simulation or the link broke: nothing more can be commanded
             self._fatal(f"backend error: {type(e).__name__}: {e}")
         row: dict[str, Any] = {"t": self.backend.time, "state": self.model.state}
@@ -209,11 +206,15 @@ class Runner:
         except Exception as e:
             self._fatal(f"backend telemetry error: {type(e).__name__}: {e}")
         row["t"], row["state"] = self.backend.time, self.model.state
-        if self.log is not None:
-            self.log.write(row)
-        self.metrics.add_row(row)
-        if self.observers:
-            self._notify("on_tick", row["t"], row)
+        defer()  # the row reaches the log, the metrics and every observer, or none of them
+        try:
+            if self.log is not None:
+                self.log.write(row)
+            self.metrics.add_row(row)
+            if self.observers:
+                self._notify("on_tick", row["t"], row)
+        finally:
+            resume()
         if self.realtime:
             ahead = (self.backend.time - self.t0) - (time.monotonic() - self.wall0)
             if ahead > 0:

@@ -90,6 +90,27 @@ def check() -> None:
         raise _interrupt(_untaken[0])
 
 
+_deferring = 0
+"""How many :func:`defer` blocks are open (they nest)."""
+
+
+def defer() -> None:
+    """From now until the matching :func:`resume`, a stop signal of the run (:func:`stop_signals`) is kept,
+    not raised: for a few lines that must not be cut in two (a tick's row reaching the log and every
+    observer; a write to the record's pipe and the note of what it took). Two integer updates; the
+    handler runs in the main thread, whatever thread the OS gave the signal to."""
+    global _deferring
+    _deferring += 1
+
+
+def resume() -> None:
+    """End a :func:`defer`; the last one open raises what came meanwhile."""
+    global _deferring
+    _deferring -= 1
+    if not _deferring:
+        check()
+
+
 def dropping(kind: type[BaseException], hook: Any) -> Any:
     """``sys.unraisablehook`` that passes everything to ``hook`` but an exception of ``kind``: one a signal
     handler raised where Python cannot raise it (see :data:`_untaken`), printed with a traceback and
@@ -113,7 +134,8 @@ def stop_signals() -> Iterator[None]:
 
     def stop(signum: int, frame: Any) -> None:
         _untaken.append(signum)
-        raise _interrupt(signum)
+        if not _deferring:  # else resume() raises it
+            raise _interrupt(signum)
 
     _untaken.clear()
     old = {sig: signal.signal(sig, stop) for sig in _stop_signals(signal.SIGINT)

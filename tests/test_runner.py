@@ -399,3 +399,23 @@ def test_a_fallback_that_starts_past_its_first_phase_is_said_in_the_phase_it_sta
     said = next(i for i, line in enumerate(lines) if "fallback/safe_stop/stand_down" in line)
     assert "safe stop: on the feet with the rotors on" in lines[said + 1], out
     assert result.report["steps"][-1]["name"] == "fallback/safe_stop"
+
+
+def test_a_stop_signal_that_comes_while_deferred_is_raised_when_the_last_block_resumes():
+    """During a run (stop_signals), signals.defer() keeps a SIGTERM back: nothing is raised inside the block,
+    even a nested one, and the outermost resume() raises it (the runner's tick and the record's pipe use
+    it). It works whatever thread the OS hands the signal to: the handler runs in the main thread."""
+    import os
+    import signal
+
+    from aerohumanoid.mission.signals import defer, resume, stop_signals, taken
+
+    with stop_signals():
+        defer()
+        defer()
+        os.kill(os.getpid(), signal.SIGTERM)
+        sum(range(10000))  # bytecodes enough for the handler to have run
+        resume()  # the inner block: still held
+        with pytest.raises(KeyboardInterrupt) as e:
+            resume()
+        assert taken(e.value) == "stopped by SIGTERM"
