@@ -160,6 +160,11 @@ def _untap_detections(listener: Callable[[Any], None]) -> None:
         _original_analyse = None
 
 
+def state_every(dt: float, state_rate: float) -> int:
+    """Every how many control ticks of ``dt`` s the state channels publish at ``state_rate`` Hz (0: never)."""
+    return max(1, round(1.0 / (dt * state_rate))) if state_rate > 0 else 0
+
+
 # ---- the publisher ----------------------------------------------------------------------------------
 
 
@@ -218,7 +223,7 @@ class FoxglovePublisher:
         self._t0 = float(self.backend.time)
         self._epoch_ns = getattr(runner, "epoch_ns", None) or time.time_ns()  # the run's process's, if it sent it
         dt = float(runner.ctx.dt)
-        self._every = max(1, round(1.0 / (dt * self.state_rate))) if self.state_rate > 0 else 0
+        self._every = state_every(dt, self.state_rate)
         model = self.backend.model
         self._joints = [(lk.name, lk.parent or WORLD_FRAME, lk.origin, lk.axis, lk.joint, _vec(lk.origin))
                         for lk in model.links[1:]]

@@ -31,7 +31,8 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
-from aerohumanoid.mission.record import STATE_RATE, _tap_detections, _untap_detections
+from aerohumanoid.mission.record import STATE_RATE, _tap_detections, _untap_detections, state_every
+from aerohumanoid.mission.signals import defer, resume
 
 BATCH = 20
 """Rows per message to the child: one pickle and one write per 0.2 s of robot time."""
@@ -40,6 +41,29 @@ END_TIMEOUT = 60.0
 _HEADER = struct.Struct("<I")
 _PIPE_SIZE = 1 << 20
 """bytes asked of Linux for the pipe to the child (F_SETPIPE_SZ; its default is 64 KiB)."""
+
+
+def _frame(*msg: Any) -> bytes:
+    """``msg`` as one message on the pipes: its pickle's length, then the pickle."""
+    data = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
+    return _HEADER.pack(len(data)) + data
+
+
+def _read_frame(fd: int) -> tuple[Any, ...] | None:
+    """The next message :func:`_frame` wrote to ``fd`` (blocking); None at the pipe's end."""
+    size = _read_exactly(fd, _HEADER.size)
+    data = None if size is None else _read_exactly(fd, _HEADER.unpack(size)[0])
+    return None if data is None else pickle.loads(data)
+
+
+def _read_exactly(fd: int, n: int) -> bytes | None:
+    data = b""
+    while len(data) < n:
+        chunk = os.read(fd, n - len(data))
+        if not chunk:
+            return None
+        data += chunk
+    return data
 
 
 class RecordError(RuntimeError):
@@ -89,50 +113,51 @@ class RecordProcess:
 
     # ---- to the child ----
     def _send(self, *msg: Any) -> None:
-        data = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
-        self._pending.append(memoryview(_HEADER.pack(len(data)) + data))
+        self._pending.append(memoryview(_frame(*msg)))  # one step: a Ctrl-C lands before it or after
         self._write()
 
     def _write(self, wait: bool = False) -> None:
         """Write what the pipe takes now (all of it, with ``wait``); a child gone is a RecordError."""
         try:
             while self._pending:
+                full = False
+                defer()  # a stop signal between a write and the note of what it took would send bytes twice
                 try:
                     n = os.write(self._out, self._pending[0])
+                    if n == len(self._pending[0]):
+                        self._pending.popleft()
+                    else:
+                        self._pending[0] = self._pending[0][n:]
                 except BlockingIOError:
                     if not wait:
                         return
+                    full = True
+                finally:
+                    resume()
+                if full:  # and waiting for it to take more: is the child still there?
                     self._reply(0.01)  # an error it sent, if any
                     if self._proc.poll() is not None:
-                        raise BrokenPipeError from None
-                    continue
-                if n == len(self._pending[0]):
-                    self._pending.popleft()
-                else:
-                    self._pending[0] = self._pending[0][n:]
+                        raise BrokenPipeError
         except BrokenPipeError:
             raise RecordError(self._why_gone()) from None
 
     def _flush(self) -> None:
         if self._rows:
-            rows, self._rows = self._rows, []
-            self._send("ticks", rows)
+            defer()  # the batch is on its way or still here, not lost between the two
+            try:
+                rows, self._rows = self._rows, []
+                self._send("ticks", rows)
+            finally:
+                resume()
 
     # ---- from the child ----
     def _reply(self, timeout: float) -> tuple[Any, ...] | None:
         """The child's message, if one comes within ``timeout`` s; its error raised as a RecordError."""
         if not select.select([self._back], [], [], timeout)[0]:
             return None
-        head = os.read(self._back, _HEADER.size)
-        if len(head) < _HEADER.size:
+        msg = _read_frame(self._back)
+        if msg is None:
             raise RecordError(self._why_gone())
-        (n,), data = _HEADER.unpack(head), b""
-        while len(data) < n:
-            chunk = os.read(self._back, n - len(data))
-            if not chunk:
-                raise RecordError(self._why_gone())
-            data += chunk
-        msg = pickle.loads(data)
         if msg[0] == "error":
             raise RecordError(f"the record's process failed: {msg[1]}")
         return msg
@@ -144,24 +169,21 @@ class RecordProcess:
         except subprocess.TimeoutExpired:
             code = None
         try:
-            if select.select([self._back], [], [], 0)[0]:
-                head = os.read(self._back, _HEADER.size)
-                if len(head) == _HEADER.size:
-                    msg = pickle.loads(os.read(self._back, _HEADER.unpack(head)[0]))
-                    if msg[0] == "error":
-                        return f"the record's process failed: {msg[1]}"
+            msg = _read_frame(self._back) if select.select([self._back], [], [], 0)[0] else None
         except (OSError, pickle.UnpicklingError, EOFError):
-            pass
+            msg = None
+        if msg is not None and msg[0] == "error":
+            return f"the record's process failed: {msg[1]}"
         return f"the record's process ended (exit code {code}) before the run did"
 
     # ---- RunObserver ----
     def on_start(self, runner: Any) -> None:
         b = self.backend = runner.backend
         dt = float(runner.ctx.dt)
-        self._every = max(1, round(1.0 / (dt * self.state_rate))) if self.state_rate > 0 else 0
+        self._every = state_every(dt, self.state_rate)  # the ticks the child publishes the state on
         try:
-            row = {"t": float(b.time), "state": "", **b.telemetry()}
-        except Exception:
+            row = b.telemetry()
+        except Exception:  # then the child makes the channel from the first tick's row
             row = None
         self._send("start", {"t0": float(b.time), "epoch_ns": time.time_ns(), "dt": dt, "model": b.model,
                              "camera": getattr(b, "camera", None), "row": row, "mission": runner.mission.name,
@@ -279,7 +301,7 @@ class _Backend:
     def telemetry(self) -> dict[str, Any]:
         if self._row is None:
             raise LookupError("no telemetry before the first tick")
-        return {k: v for k, v in self._row.items() if k not in ("t", "state")}
+        return dict(self._row)
 
     def state(self) -> Any:
         return self
@@ -294,18 +316,15 @@ def _serve(fd_in: int, fd_out: int, path: str, images: bool, state_rate: float) 
     from aerohumanoid.mission.record import McapRecorder
 
     def reply(*msg: Any) -> None:
-        data = pickle.dumps(msg, protocol=pickle.HIGHEST_PROTOCOL)
-        os.write(fd_out, _HEADER.pack(len(data)) + data)
+        os.write(fd_out, _frame(*msg))
 
-    source = os.fdopen(fd_in, "rb")
     rec: McapRecorder | None = None
     try:
         backend: Any = None
         while True:
-            head = source.read(_HEADER.size)
-            if len(head) < _HEADER.size:  # the run's process is gone: finish the file
+            msg = _read_frame(fd_in)
+            if msg is None:  # the run's process is gone: finish the file
                 break
-            msg = pickle.loads(source.read(_HEADER.unpack(head)[0]))
             kind, args = msg[0], msg[1:]
             if rec is None:  # a run that ends before it starts leaves no file
                 if kind == "close":
