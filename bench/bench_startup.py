@@ -137,7 +137,7 @@ def main() -> int:
     shipped = sorted(p for p in (ROOT / "missions").glob("*.yaml") if not p.name.endswith(".test.yaml"))
     missions = [p for p in shipped if not args.missions or p.stem in args.missions]
     bytecode = not args.no_bytecode
-    with tempfile.TemporaryDirectory(prefix="bench-startup-") as d:
+    with tempfile.TemporaryDirectory(prefix="bench-startup-", ignore_cleanup_errors=True) as d:
         tmp = Path(d)
         (tmp / "runtime").mkdir(mode=0o700)
         trees: dict[str, Path | None] = {"this tree": None}
