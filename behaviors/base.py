@@ -121,6 +121,9 @@ class Context:
     messages: list[str] = field(default_factory=list)
     trail: Trail = field(default_factory=Trail)
     """Where the robot has stood and flown this run (the runner adds each tick; behaviors/trail.py)."""
+    wall_clock: bool = False
+    """True where robot time is the wall clock (the robot, the SITL over the wire): nothing may wait
+    there. False in simulation, where a tick may wait for slow work (behaviors/background.py)."""
 
     def say(self, msg: str) -> None:
         """Record a human-readable note (printed by the CLI, stored in the report)."""

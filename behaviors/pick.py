@@ -2,8 +2,9 @@
 
 The object's pose comes from the world (``ctx.world_objects``, motion capture, as the paper gave
 it). Both hands' grip points — the open finger pads, a little outside the object's two side faces,
-near its face towards the robot — are solved by the model's dual-arm IK (control/arm_ik.py). If
-either is out of reach the step fails at once, before anything moves. Otherwise: reach (a pre-grasp
+near its face towards the robot — are solved by the model's dual-arm IK (control/arm_ik.py), on a
+thread of its own while the robot stands still (PLAN_TIME; behaviors/background.py). If either is out
+of reach the step fails then, before anything moves. Otherwise: reach (a pre-grasp
 behind the grip, then the grip), close the grippers until both hands touch the object (the robot's
 ``holding``), lift it by ``lift`` along the world z, and verify physically that it is held: both hands
 still in contact and the object risen with the hands.
@@ -18,12 +19,17 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import Field
 
+from aerohumanoid.behaviors.background import Background
 from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Outcome
 from aerohumanoid.behaviors.objects import WorldObject, base_pose, world_object
 from aerohumanoid.behaviors.posture import hold_joints
 from aerohumanoid.control.arm_ik import DualArmIK, DualArmSolution, GripTarget
 from aerohumanoid.control.types import Mode
 
+PLAN_TIME = 0.3
+"""s of robot time the grip plan is given while the robot stands: its 7-9 IK solves take 80-100 ms on
+the 2-core development machine, ~0.27 s with the SITL beside it (docs/robot.md); the arms move once
+it is done (behaviors/background.py)."""
 ARM_SPEED = 1.0
 """rad/s, arm joints while reaching."""
 LIFT_SPEED = 0.4
@@ -176,10 +182,23 @@ class Pick(Behavior[PickArgs]):
             return self.fail(f"the hands already hold '{s.holding}'")
         T_wo = obj.pose()
         self._z0 = float(T_wo[2, 3])
-        plan, why = plan_grip(self._ik, base_pose(ctx), T_wo, obj.size, s.joints.get("torso", 0.0), dict(s.joints),
-                              a.lift)
+        ik, T_wb, torso, q0 = self._ik, base_pose(ctx), s.joints.get("torso", 0.0), dict(s.joints)
+        self._planning: Background[tuple[GripPlan | None, str]] | None = Background(
+            lambda: plan_grip(ik, T_wb, T_wo, obj.size, torso, q0, a.lift), PLAN_TIME,
+            wall_clock=ctx.wall_clock, name=f"pick {a.object}: grip plan")
+        return None
+
+    def _planned(self, ctx: Context) -> Outcome | None:
+        """Wait for the grip plan, the robot standing as it is; then start the reach."""
+        assert self._planning is not None
+        if not self._planning.ready(self.elapsed):
+            return None
+        plan, why = self._planning.result()
+        if self._planning.overrun > 0.0:
+            ctx.say(f"the grip plan took {self._planning.overrun:.2f} s more than its {PLAN_TIME:g} s")
+        self._planning = None
         if plan is None:
-            return self.fail(f"cannot pick '{a.object}': {why}")
+            return self.fail(f"cannot pick '{self.args.object}': {why}")
         self._plan = plan
         self._waypoints = [plan.pregrasp, *plan.approach]
         self._move(ctx, self._waypoints.pop(0).joints, ARM_SPEED)
@@ -218,6 +237,8 @@ class Pick(Behavior[PickArgs]):
 
     def _reach(self, ctx: Context) -> Outcome | None:
         """Through the pre-grasp and the straight approach to the grasp; then close the grippers."""
+        if self._planning is not None:
+            return self._planned(ctx)
         if self._arrived(ctx) and self.phase_elapsed > MOVE_MIN:
             if self._waypoints:
                 self._move(ctx, self._waypoints.pop(0).joints, ARM_SPEED / 2)
@@ -276,7 +297,7 @@ class Pick(Behavior[PickArgs]):
         hold_joints(ctx, self._goal, speed=self._speed)
 
     def resume(self, ctx: Context) -> None:
-        """The arms go on to the motion's goal."""
+        """The arms go on to the motion's goal (while planning: none yet, the plan goes on)."""
         if self._goal:
             ctx.robot.set_joint_targets(self._goal, speed=self._speed)
 

@@ -109,7 +109,7 @@ class Runner:
         self.report_path = Path(report_path) if report_path else None
         self.metrics = MetricsRecorder()
         dt = backend.params.control.dt
-        self.ctx = Context(robot=backend, dt=dt, metrics=self.metrics,
+        self.ctx = Context(robot=backend, dt=dt, metrics=self.metrics, wall_clock=getattr(backend, "wall_clock", False),
                            world_objects=getattr(backend, "world_objects", {}) or {})
         self.model = _Model()
         self.behaviors: dict[str, Behavior] = {}

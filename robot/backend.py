@@ -75,6 +75,9 @@ class TrackedObject:
 class RobotBackend:
     """The robot behind ``cfg``'s links (see the module docstring); built by :func:`connect`."""
 
+    wall_clock = True
+    """Robot time is the wall clock: a behaviour's slow work never holds a tick up (ctx.wall_clock)."""
+
     def __init__(self, cfg: RobotFile, params: RobotParams, link: FlightLink, servos: ServoBus,
                  mocap: MocapSource, stereo: StereoSource | None = None, calibration: Any = None,
                  grabber: FrameGrabber | None = None) -> None:
