@@ -36,6 +36,7 @@ import math
 import numpy as np
 from pydantic import Field, field_validator
 
+from aerohumanoid.behaviors.background import Background
 from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Outcome
 from aerohumanoid.behaviors.objects import WorldObject, world_object
 from aerohumanoid.behaviors.perceive import WorldMarker, look
@@ -109,6 +110,10 @@ PITCH_RANGE = 0.6
 PRESENT = (0.15, -0.11)
 """m, (x, z) of the grip points in the base frame while placing: the object low enough in front that
 the camera sees the marker over it, far enough forward that its face leads the rotors."""
+PRESENT_TIME = 0.1
+"""s of robot time the presenting posture's IK solve is given (behaviors/background.py): one solve, ~15-40
+ms on the 2-core development machine; the arms hold the carry posture until it is taken. On the tick
+in flight, it once took 0.5-2 s of wall time on a loaded machine (docs/robot.md)."""
 ARM_SPEED = 0.5
 """rad/s."""
 HEAD_TILT = 0.2
@@ -203,6 +208,7 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
         self._turned = 0.0
         self._frames = 0
         self._obj = world_object(ctx, s.holding) if s.holding else None
+        self._presenting = None
         if s.mode != Mode.AIR:
             return self.fail(f"the robot is not flying (mode {s.mode.value})")
         if self._obj is None:
@@ -222,22 +228,34 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
         return None
 
     def _present(self, ctx: Context) -> None:
-        """Present the object: low and forward, face level; the head looks down at the wall."""
+        """Present the object: low and forward, face level (solved off the tick, :meth:`_presented`);
+        the head looks down at the wall now."""
         robot = ctx.robot
         s = ctx.state
         ik = self._ik
         self._carry = {k: v for k, v in s.joints.items() if robot.model.links[robot.model.index[k]].group == "arm"}
-        torso = s.joints.get("torso", 0.0)
+        self._arms = dict(self._carry)  # until the presenting posture is solved
+        torso, joints = s.joints.get("torso", 0.0), dict(s.joints)
         targets = []
         for chain in (ik.left, ik.right):
-            p, c, _ = chain.grip(chain.names_of(s.joints), torso)
+            p, c, _ = chain.grip(chain.names_of(joints), torso)
             targets.append(GripTarget(np.array([PRESENT[0], p[1], PRESENT[1]]), c, np.array([1.0, 0.0, -1.0])))
-        sol = ik.solve(targets[0], targets[1], torso, s.joints)
-        self._arms = sol.joints if sol.ok(0.01, math.radians(25.0)) else {
-            k: v for k, v in s.joints.items() if k in sol.joints}
-        robot.set_joint_targets(self._arms, speed=ARM_SPEED)
+        self._presenting: Background | None = Background(lambda: ik.solve(targets[0], targets[1], torso, joints),
+                                                         PRESENT_TIME, wall_clock=ctx.wall_clock,
+                                                         name="place_on_wall: presenting posture")
         head = robot.model.postures["air"].get("head", 0.0)
         robot.set_joint_targets({"head": head + HEAD_TILT}, speed=ARM_SPEED)
+
+    def _presented(self, ctx: Context) -> None:
+        """Once the presenting posture is solved, the arms go to it (the carry posture if it fell short)."""
+        assert self._presenting is not None
+        if not self._presenting.ready(self.elapsed):
+            return
+        sol = self._presenting.result()
+        self._presenting = None
+        if sol.ok(0.01, math.radians(25.0)):
+            self._arms = sol.joints
+            ctx.robot.set_joint_targets(self._arms, speed=ARM_SPEED)
 
     # ------------------------------------------------------------------ measurements
     def _look(self, ctx: Context, rate: float) -> bool:
@@ -337,6 +355,8 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
         if s.mode != Mode.AIR:
             return self.fail(f"the robot is not flying (mode {s.mode.value})")
         holding = s.holding is not None
+        if self._presenting is not None:
+            self._presented(ctx)
         if holding:
             self._track_object(ctx)
         if self.phase in ("search", "approach", "push") and not holding:
