@@ -1,9 +1,9 @@
 """Slow work a behaviour starts and keeps ticking past: an arm plan of tens to hundreds of ms that the
 100 Hz control tick must not wait on (docs/behaviors.md, "Slow work").
 
-The work runs on a thread of its own. The behaviour asks each tick whether it is ready, giving its
-own robot-time clock (``self.elapsed``); it is ready no sooner than ``allowance`` s of that clock
-after it started, and then once it is done:
+The work runs on a thread of its own. The behaviour gives its own robot-time clock (``self.elapsed``)
+when it starts the work and each tick it asks whether it is ready; it is ready no sooner than
+``allowance`` s of that clock after it started, and then once it is done:
 
 - on a wall-clock backend (the robot: ``ctx.wall_clock``) the tick never waits for it; work done
   past its allowance is taken at the first tick after it is done, and :attr:`Background.overrun`
@@ -38,10 +38,13 @@ _EPS = 1e-9
 class Background(Generic[T]):
     """``work()`` on a thread of its own, taken at ``allowance`` s of robot time or later (module doc)."""
 
-    def __init__(self, work: Callable[[], T], allowance: float, *, wall_clock: bool, name: str) -> None:
+    def __init__(self, work: Callable[[], T], allowance: float, *, wall_clock: bool, name: str,
+                 now: float) -> None:
         self.allowance = allowance
         """s of robot time the work is given before the behaviour takes it."""
         self.wall_clock = wall_clock
+        self.started = now
+        """The behaviour's clock when the work started."""
         self.overrun = 0.0
         """s of robot time past the allowance the behaviour waited for the work (wall-clock backends)."""
         self._work = work
@@ -61,9 +64,10 @@ class Background(Generic[T]):
         finally:
             self._done.set()
 
-    def ready(self, elapsed: float) -> bool:
-        """Whether the behaviour may take the result now, ``elapsed`` s of its robot time after the
-        work started (in simulation, the tick at the allowance waits for the work here)."""
+    def ready(self, now: float) -> bool:
+        """Whether the behaviour may take the result now, its clock reading ``now`` (in simulation, the
+        tick at the allowance waits for the work here)."""
+        elapsed = now - self.started
         if elapsed + _EPS < self.allowance:
             return False
         if not self._done.is_set():
@@ -71,7 +75,7 @@ class Background(Generic[T]):
                 return False
             self._done.wait()
         if self._taken is None:
-            self._taken = elapsed
+            self._taken = now
             self.overrun = max(0.0, elapsed - self.allowance) if self.wall_clock else 0.0
         return True
 

@@ -185,7 +185,7 @@ class Pick(Behavior[PickArgs]):
         ik, T_wb, torso, q0 = self._ik, base_pose(ctx), s.joints.get("torso", 0.0), dict(s.joints)
         self._planning: Background[tuple[GripPlan | None, str]] | None = Background(
             lambda: plan_grip(ik, T_wb, T_wo, obj.size, torso, q0, a.lift), PLAN_TIME,
-            wall_clock=ctx.wall_clock, name=f"pick {a.object}: grip plan")
+            wall_clock=ctx.wall_clock, name=f"pick {a.object}: grip plan", now=self.elapsed)
         return None
 
     def _planned(self, ctx: Context) -> Outcome | None:

@@ -7,7 +7,7 @@ Phases (nested states of the step):
   most ``search`` degrees (then ``failed``: the marker is not in view).
 * **approach** — fly until the held object's face is ``standoff`` m in front of the marker, facing the
   wall. The target is set from the marker's world position as the camera measures it (stereo, posed by
-  the robot's own state: :func:`~aerohumanoid.behaviors.perceive.look`), re-detected all the way;
+  the robot's own state: :class:`~aerohumanoid.behaviors.perceive.PendingLook`), re-detected all the way;
   losing the marker for more than :data:`LOST_TIME` s is ``failed``, never a blind push.
 * **push** — move into the wall at :data:`PUSH_SPEED` until the stall detector (perception/stall.py,
   paper: "the time variation of the position was below a threshold") reports contact. No contact
@@ -26,6 +26,8 @@ so the face is held vertical ("horizontal to the ground" in the paper's words).
 Frames: world; yaw-frame = the world rotated by the robot's yaw. The camera takes a stereo pair only
 during search and approach, at the rate each needs: :data:`SEARCH_FRAME_RATE` while turning,
 :data:`FAR_FRAME_RATE` on the far approach, :data:`NEAR_FRAME_RATE` close to the standoff point.
+The tick takes the pair; its detection runs on a thread and is taken :data:`DETECT_TIME` later
+(behaviors/background.py).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ from pydantic import Field, field_validator
 from aerohumanoid.behaviors.background import Background
 from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Outcome
 from aerohumanoid.behaviors.objects import WorldObject, world_object
-from aerohumanoid.behaviors.perceive import WorldMarker, look
+from aerohumanoid.behaviors.perceive import PendingLook, WorldMarker
 from aerohumanoid.behaviors.setpoints import current_reference
 from aerohumanoid.control.arm_ik import DualArmIK, GripTarget
 from aerohumanoid.control.model import rotation
@@ -110,6 +112,9 @@ PITCH_RANGE = 0.6
 PRESENT = (0.15, -0.11)
 """m, (x, z) of the grip points in the base frame while placing: the object low enough in front that
 the camera sees the marker over it, far enough forward that its face leads the rotors."""
+DETECT_TIME = 0.1
+"""s of robot time a stereo pair's detection is given, off the tick (behaviors/perceive.py's
+PendingLook): 40-51 ms on the robot path of the 2-core development machine, in the tick before."""
 PRESENT_TIME = 0.1
 """s of robot time the presenting posture's IK solve is given (behaviors/background.py): one solve, ~15-40
 ms on the 2-core development machine; the arms hold the carry posture until it is taken. On the tick
@@ -205,6 +210,7 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
         self._estimate: tuple[np.ndarray, np.ndarray] | None = None
         self._last_seen = -math.inf
         self._next_frame = 0.0
+        self._looking: PendingLook | None = None
         self._turned = 0.0
         self._frames = 0
         self._obj = world_object(ctx, s.holding) if s.holding else None
@@ -242,7 +248,7 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
             targets.append(GripTarget(np.array([PRESENT[0], p[1], PRESENT[1]]), c, np.array([1.0, 0.0, -1.0])))
         self._presenting: Background | None = Background(lambda: ik.solve(targets[0], targets[1], torso, joints),
                                                          PRESENT_TIME, wall_clock=ctx.wall_clock,
-                                                         name="place_on_wall: presenting posture")
+                                                         name="place_on_wall: presenting posture", now=self.elapsed)
         head = robot.model.postures["air"].get("head", 0.0)
         robot.set_joint_targets({"head": head + HEAD_TILT}, speed=ARM_SPEED)
 
@@ -259,19 +265,24 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
 
     # ------------------------------------------------------------------ measurements
     def _look(self, ctx: Context, rate: float) -> bool:
-        """Take a frame if one is due (at ``rate`` Hz); True if the marker was seen in it."""
-        if self.elapsed + 1e-9 < self._next_frame:
-            return False
-        self._next_frame = self.elapsed + 1.0 / rate
-        self._frames += 1
-        assert self._detector is not None
-        seen = look(ctx.robot, self._detector, ids=[self.args.marker])
-        if not seen:
-            return False
-        self._seen = (self._seen + [seen[0]])[-ESTIMATE_FRAMES:]
-        self._last_seen = self.elapsed
-        self._estimate = None  # the marker's estimate changes only with a new frame (:meth:`_marker`)
-        return True
+        """Take a frame if one is due (at ``rate`` Hz; detected off the tick, DETECT_TIME later); True
+        if a detection that came in this tick saw the marker."""
+        seen: list[WorldMarker] = []
+        looking = self._looking
+        if looking is not None and looking.ready(self.elapsed):
+            self._looking = None
+            seen = looking.markers()
+            if seen:
+                self._seen = (self._seen + [seen[0]])[-ESTIMATE_FRAMES:]
+                self._last_seen = looking.taken  # when the pair was taken
+                self._estimate = None  # the marker's estimate changes only with a new frame (:meth:`_marker`)
+        if self._looking is None and self.elapsed + 1e-9 >= self._next_frame:
+            self._next_frame = self.elapsed + 1.0 / rate
+            self._frames += 1
+            assert self._detector is not None
+            self._looking = PendingLook(ctx.robot, self._detector, [self.args.marker], DETECT_TIME,
+                                        wall_clock=ctx.wall_clock, now=self.elapsed)
+        return bool(seen)
 
     def _marker(self) -> tuple[np.ndarray, np.ndarray]:
         """(centre (3,) m, horizontal unit normal towards the robot (3,)) of the marker, world: the

@@ -118,46 +118,26 @@ def _json_type(v: Any) -> dict[str, Any]:
     return {"type": ["string", "null"]}
 
 
-# ---- detections: what perception returned, taken at StereoMarkerDetector.analyse --------------------
-
-_detection_listeners: list[Callable[[Any], None]] = []
-_original_analyse: Any = None
+# ---- detections: what perception handed to behaviours (perception/stereo.py's listeners) ----------
 
 
 def _tap_detections(listener: Callable[[Any], None]) -> None:
-    """Have ``listener(result)`` called with every ``StereoMarkerDetector.analyse`` result while recording.
-
-    Behaviours call perception themselves and keep what it returns; there is no hook for it yet
-    (docs/recording.md), so the recorder wraps the detector's method for the run's duration and
-    removes the wrapper at the end. Nothing extra is detected: it sees the calls behaviours make."""
-    global _original_analyse
+    """Have ``listener(result)`` called with every result perception hands a behaviour while recording
+    (``StereoMarkerDetector.detect``, or a detection made off the loop when the loop takes it); nothing
+    extra is detected."""
     try:
-        from aerohumanoid.perception.stereo import StereoMarkerDetector
+        from aerohumanoid.perception.stereo import add_listener
     except ImportError:  # no OpenCV: no detections either
         return
-    if _original_analyse is None:
-        original = StereoMarkerDetector.analyse
-
-        def analyse(self: Any, left: Any, right: Any, ids: Any = None) -> Any:
-            result = original(self, left, right, ids)
-            for fn in list(_detection_listeners):
-                fn(result)
-            return result
-
-        _original_analyse = original
-        StereoMarkerDetector.analyse = analyse  # type: ignore[method-assign]
-    _detection_listeners.append(listener)
+    add_listener(listener)
 
 
 def _untap_detections(listener: Callable[[Any], None]) -> None:
-    global _original_analyse
-    if listener in _detection_listeners:
-        _detection_listeners.remove(listener)
-    if not _detection_listeners and _original_analyse is not None:
-        from aerohumanoid.perception.stereo import StereoMarkerDetector
-
-        StereoMarkerDetector.analyse = _original_analyse  # type: ignore[method-assign]
-        _original_analyse = None
+    try:
+        from aerohumanoid.perception.stereo import remove_listener
+    except ImportError:
+        return
+    remove_listener(listener)
 
 
 def state_every(dt: float, state_rate: float) -> int:

@@ -23,7 +23,7 @@ bottom-right, bottom-left as seen on the marker.
 
 from __future__ import annotations
 
-from collections.abc import Iterable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -213,8 +213,11 @@ class StereoMarkerDetector:
 
     def detect(self, left: np.ndarray, right: np.ndarray, ids: Iterable[int] | None = None
                ) -> list[MarkerDetection]:
-        """Markers seen consistently by both cameras (sorted by id); ``ids`` keeps only those ids."""
-        return self.analyse(left, right, ids).markers
+        """Markers seen consistently by both cameras (sorted by id); ``ids`` keeps only those ids. The
+        result goes to the listeners too (:func:`deliver`)."""
+        result = self.analyse(left, right, ids)
+        deliver(result)
+        return result.markers
 
     def analyse(self, left: np.ndarray, right: np.ndarray, ids: Iterable[int] | None = None
                 ) -> StereoResult:
@@ -437,6 +440,27 @@ def _square_frame(pts: np.ndarray, size: float | None = None) -> tuple[np.ndarra
     x = x - (x @ z) * z
     x /= np.linalg.norm(x)
     return np.column_stack([x, np.cross(z, x), z]), centre
+
+
+_listeners: list[Callable[[StereoResult], None]] = []
+
+
+def add_listener(fn: Callable[[StereoResult], None]) -> None:
+    """Have ``fn(result)`` called with every result perception hands to a behaviour (the record,
+    docs/recording.md), on the thread that hands it over: the control loop's."""
+    _listeners.append(fn)
+
+
+def remove_listener(fn: Callable[[StereoResult], None]) -> None:
+    if fn in _listeners:
+        _listeners.remove(fn)
+
+
+def deliver(result: StereoResult) -> None:
+    """Give ``result`` to the listeners: :meth:`StereoMarkerDetector.detect` does, and whoever runs
+    ``analyse`` off the control loop (behaviors/perceive.py) does when the loop takes the result."""
+    for fn in list(_listeners):
+        fn(result)
 
 
 def detect_markers(left: np.ndarray, right: np.ndarray, calib: StereoCalibration,

@@ -33,7 +33,7 @@ def _gated(value: int = 7) -> tuple[threading.Event, Callable[[], int]]:
 
 def test_in_simulation_the_tick_at_the_allowance_waits_for_the_work_and_not_before() -> None:
     gate, work = _gated()
-    b = Background(work, 0.05, wall_clock=False, name="test")
+    b = Background(work, 0.05, wall_clock=False, name="test", now=0.0)
     assert not b.ready(0.04)  # before the allowance: no, and no wait (the gate is still shut)
     threading.Timer(0.2, gate.set).start()
     assert b.ready(0.05)  # waited for the gate
@@ -42,7 +42,7 @@ def test_in_simulation_the_tick_at_the_allowance_waits_for_the_work_and_not_befo
 
 def test_on_a_wall_clock_backend_a_tick_never_waits_and_the_overrun_is_counted() -> None:
     gate, work = _gated()
-    b = Background(work, 0.05, wall_clock=True, name="test")
+    b = Background(work, 0.05, wall_clock=True, name="test", now=0.0)
     assert not b.ready(0.05) and not b.ready(0.2)  # past the allowance, not done: no wait either
     with pytest.raises(RuntimeError, match="not done"):
         b.result()
@@ -54,7 +54,7 @@ def test_on_a_wall_clock_backend_a_tick_never_waits_and_the_overrun_is_counted()
 
 
 def test_work_done_within_its_allowance_is_taken_at_the_allowance_with_no_overrun() -> None:
-    b = Background(lambda: "plan", 0.1, wall_clock=True, name="test")
+    b = Background(lambda: "plan", 0.1, wall_clock=True, name="test", now=0.0)
     b._thread.join(5.0)
     assert not b.ready(0.09)
     assert b.ready(0.1) and b.result() == "plan" and b.overrun == 0.0
@@ -64,7 +64,7 @@ def test_the_works_exception_reaches_the_behaviour_on_its_own_thread() -> None:
     def work() -> int:
         raise ValueError("singular arm")
 
-    b = Background(work, 0.0, wall_clock=False, name="test")
+    b = Background(work, 0.0, wall_clock=False, name="test", now=0.0)
     assert b.ready(0.0)
     with pytest.raises(ValueError, match="singular arm"):
         b.result()
@@ -168,4 +168,44 @@ def test_a_pick_that_cannot_plan_fails_at_the_plan_time_before_anything_moves(mo
         assert out is Outcome.FAILED and "not upright" in b.message
         assert b.elapsed == pytest.approx(PLAN_TIME) and not calls
     finally:
+        robot.close()
+
+
+@pytest.mark.scenario
+def test_a_look_takes_its_pair_on_the_tick_and_hands_its_detection_over_on_the_loops_thread() -> None:
+    from aerohumanoid.behaviors.perceive import PendingLook
+    from aerohumanoid.perception import stereo
+    from aerohumanoid.perception.calibration import load_calibration
+
+    robot = create("wall", {}, load_robot_params(), seed=0, camera=load_calibration(), renderer="tiny")
+    got: list[tuple[object, str]] = []
+
+    def listener(result) -> None:
+        got.append((result, threading.current_thread().name))
+
+    stereo.add_listener(listener)
+    try:
+        detector = stereo.StereoMarkerDetector(robot.camera)
+        gate, analysed = threading.Event(), []
+        real = detector.analyse
+
+        def analyse(left, right, ids=None):
+            analysed.append(threading.current_thread().name)
+            assert gate.wait(30.0)
+            return real(left, right, ids)
+
+        detector.analyse = analyse
+        pairs: list[float] = []
+        robot.image_hooks.append(lambda t, left, right, T: pairs.append(t))
+        look = PendingLook(robot, detector, None, 0.1, wall_clock=True, now=1.0)
+        assert pairs == [robot.time]  # the pair was taken on this tick
+        assert not look.ready(1.05) and not look.ready(1.2) and not got  # no tick waits for the detection
+        gate.set()
+        look._work._thread.join(10.0)
+        assert look.ready(1.21)
+        markers = look.markers()
+        assert analysed == ["stereo detection"] and isinstance(markers, list)
+        assert [name for _, name in got] == [threading.main_thread().name]  # handed over on this thread
+    finally:
+        stereo.remove_listener(listener)
         robot.close()

@@ -259,12 +259,12 @@ def test_no_images_leaves_the_frames_out_but_keeps_detections(tmp_path):
     assert len(msgs["/perception/detections"]) == len(eyes.seen) > 0
 
 
-def test_the_detector_is_left_as_it_was_after_a_run(tmp_path):
-    from aerohumanoid.perception.stereo import StereoMarkerDetector
+def test_perception_is_left_as_it_was_after_a_run(tmp_path):
+    from aerohumanoid.perception import stereo
 
-    before = StereoMarkerDetector.analyse
+    before, analyse = list(stereo._listeners), stereo.StereoMarkerDetector.analyse
     _run_looking(tmp_path, images=False)
-    assert StereoMarkerDetector.analyse is before
+    assert stereo._listeners == before and stereo.StereoMarkerDetector.analyse is analyse
 
 
 def _tf_messages(path):
