@@ -13,6 +13,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 import time
 from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
@@ -133,11 +134,9 @@ def _tap_detections(listener: Callable[[Any], None]) -> None:
 
 
 def _untap_detections(listener: Callable[[Any], None]) -> None:
-    try:
-        from aerohumanoid.perception.stereo import remove_listener
-    except ImportError:
-        return
-    remove_listener(listener)
+    stereo = sys.modules.get("aerohumanoid.perception.stereo")  # not loaded: never tapped (nor OpenCV loaded)
+    if stereo is not None:
+        stereo.remove_listener(listener)
 
 
 def state_every(dt: float, state_rate: float) -> int:
