@@ -30,6 +30,10 @@ WHEEL_CHECK = 1.0
 """s, on the wheels before the contact state is judged."""
 CHECK_WINDOW = 2.0
 """s, how long after the check starts the new contact state may take to become true."""
+STAND_HOLD = 1.0
+"""s the stance must hold, tick after tick, before a change onto the feet is done: a robot still
+rocking from heel to toe passes a single tick's check (tests/test_safe_fallback.py). As long as a
+scenario's ``standing`` check looks back (docs/testing.md)."""
 
 
 class TransformArgs(Args):
@@ -59,6 +63,8 @@ class ModeChange(Behavior[TransformArgs]):
             mode_clutch(ctx, mode.value)
 
     def on_enter(self, ctx: Context) -> Outcome | None:
+        self._good_since: float | None = None
+        """The phase clock since which :meth:`judge`'s contact state has held (None: it does not now)."""
         why = design_problem(ctx, (ctx.state.mode.value, self.args.to))
         return self.fail(why) if why else None
 
@@ -82,12 +88,25 @@ class ModeChange(Behavior[TransformArgs]):
         return t < UNLOAD_TIME + STAND_CHECK
 
     def judge(self, ctx: Context, wait: float, problem: Callable[[Context], str | None], what: str,
-              start: float = 0.0) -> Outcome | None:
-        """Succeed once ``problem(ctx)`` is None after ``start + wait`` s of the phase; fail with its
-        last reason if that has not happened :data:`CHECK_WINDOW` s later."""
+              start: float = 0.0, hold: float = 0.0) -> Outcome | None:
+        """Succeed once ``problem(ctx)`` has been None for ``hold`` s on end (0: one tick) after ``start +
+        wait`` s of the phase; fail with its last reason if that has not happened :data:`CHECK_WINDOW` s
+        later."""
         t = self.phase_elapsed
         if t < start + wait:
+            self._good_since = None
             return None
+        why = problem(ctx)
+        if why is None:
+            if self._good_since is None:
+                self._good_since = t
+            if t - self._good_since >= hold - 1e-9:
+                return Outcome.SUCCEEDED
+        else:
+            self._good_since = None
+        if t > start + wait + CHECK_WINDOW:
+            return self.fail(f"{what}: {why}" if why else f"{what}: it did not hold for {hold:g} s")
+        return None
         why = problem(ctx)
         if why is None:
             return Outcome.SUCCEEDED

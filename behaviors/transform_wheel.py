@@ -13,7 +13,7 @@ wheel → leg runs the same path backward:
 * **prepare** — come to rest on the wheels (:data:`WHEEL_REST` s); the heel sensors must read.
 * **move** — the path backward; the soles must be down at its end.
 * **settle** — the weight moves onto the feet (the allowed vertical acceleration ramps to 0), the
-  rotors stop, and leg mode's contact state must hold.
+  rotors stop, and leg mode's contact state must hold for :data:`STAND_HOLD` s, tick after tick.
 """
 
 from __future__ import annotations
@@ -34,6 +34,7 @@ from aerohumanoid.behaviors.transform_common import (
     CHECK_WINDOW,
     SPIN_UP,
     STAND_CHECK,
+    STAND_HOLD,
     UNLOAD_TIME,
     WHEEL_CHECK,
     ModeChange,
@@ -162,4 +163,5 @@ class WheelToLeg(_GroundChange):
         # settle: the feet are flat; hand the weight to them, then stop the rotors and judge the stance
         if self.hand_over(ctx, self._hold, self._unload_from / robot.params.mass):
             return None
-        return self.judge(ctx, 0.0, leg_contact_problem, "not standing on the feet", start=UNLOAD_TIME + STAND_CHECK)
+        return self.judge(ctx, 0.0, leg_contact_problem, "not standing on the feet", start=UNLOAD_TIME + STAND_CHECK,
+                          hold=STAND_HOLD)

@@ -11,6 +11,7 @@ import pytest
 from scenario import WEIGHT, assert_standing, col, run_mission
 
 from aerohumanoid.behaviors import safe, transform_wheel
+from aerohumanoid.behaviors.base import Outcome
 
 pytestmark = pytest.mark.scenario
 
@@ -105,3 +106,27 @@ def test_a_failure_above_the_barrier_flies_back_the_way_it_came_and_lands_where_
     assert max(abs(float(r["x"])) for r in landing) < 0.1  # landed where it took off, not on the barrier
     assert_standing(rows, WEIGHT, min_share=0.15, weight_tol=0.1, z_tol=0.015)
     assert col(rows[-50:], "thrust_1", "thrust_2", "thrust_3").max() < 1e-3
+
+
+def test_a_change_onto_the_feet_is_done_only_once_the_stance_has_held_tick_after_tick() -> None:
+    """One good tick amid rocking is not standing: the stance must hold STAND_HOLD s on end."""
+    from aerohumanoid.behaviors.transform_common import CHECK_WINDOW, STAND_HOLD
+    from aerohumanoid.behaviors.transform_wheel import WheelToLeg
+
+    b = WheelToLeg(WheelToLeg.Args(to="leg"))
+    b._good_since = None
+    dt, bad = 0.01, {0.05, 0.3, 0.55}  # s of the check: ticks where a foot is unloaded
+    outcome, t = None, 0.0
+    while outcome is None:
+        t = round(t + dt, 6)
+        b.phase_elapsed = t
+        outcome = b.judge(None, 0.0, lambda _ctx: "rocking" if t in bad else None, "not standing",  # noqa: B023
+                          hold=STAND_HOLD)
+    assert outcome is Outcome.SUCCEEDED and t == pytest.approx(0.55 + dt + STAND_HOLD)
+    b._good_since, t, outcome = None, 0.0, None
+    while outcome is None:  # never holding long enough: failed at the window's end, saying so
+        t = round(t + dt, 6)
+        b.phase_elapsed = t
+        outcome = b.judge(None, 0.0, lambda _ctx: "rocking" if round(t * 100) % 50 == 0 else None,  # noqa: B023
+                          "not standing", hold=STAND_HOLD)
+    assert outcome is Outcome.FAILED and t > CHECK_WINDOW
