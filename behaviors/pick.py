@@ -28,8 +28,8 @@ from aerohumanoid.control.types import Mode
 
 PLAN_TIME = 0.3
 """s of robot time the grip plan is given while the robot stands: its 7-9 IK solves take 80-100 ms on
-the 2-core development machine, ~0.27 s with the SITL beside it (docs/robot.md); the arms move once
-it is done (behaviors/background.py)."""
+the 2-core development machine, 0.27-0.86 s with the SITL beside it (docs/robot.md); the arms move
+once it is done, on the robot as soon as it is done past this (behaviors/background.py)."""
 ARM_SPEED = 1.0
 """rad/s, arm joints while reaching."""
 LIFT_SPEED = 0.4
@@ -173,6 +173,7 @@ class Pick(Behavior[PickArgs]):
         self._held_at: float | None = None
         self._goal: dict[str, float] = {}
         self._speed = ARM_SPEED
+        self._planning: Background[tuple[GripPlan | None, str]] | None = None
         obj = world_object(ctx, a.object)
         if obj is None:
             return self.fail(f"no trackable object named '{a.object}' in this world")
@@ -183,7 +184,7 @@ class Pick(Behavior[PickArgs]):
         T_wo = obj.pose()
         self._z0 = float(T_wo[2, 3])
         ik, T_wb, torso, q0 = self._ik, base_pose(ctx), s.joints.get("torso", 0.0), dict(s.joints)
-        self._planning: Background[tuple[GripPlan | None, str]] | None = Background(
+        self._planning = Background(
             lambda: plan_grip(ik, T_wb, T_wo, obj.size, torso, q0, a.lift), PLAN_TIME,
             wall_clock=ctx.wall_clock, name=f"pick {a.object}: grip plan", now=self.elapsed)
         return None
