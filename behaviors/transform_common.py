@@ -107,9 +107,3 @@ class ModeChange(Behavior[TransformArgs]):
         if t > start + wait + CHECK_WINDOW:
             return self.fail(f"{what}: {why}" if why else f"{what}: it did not hold for {hold:g} s")
         return None
-        why = problem(ctx)
-        if why is None:
-            return Outcome.SUCCEEDED
-        if t > start + wait + CHECK_WINDOW:
-            return self.fail(f"{what}: {why}")
-        return None
