@@ -51,8 +51,8 @@ class Background(Generic[T]):
         self._done = threading.Event()
         self._value: T | None = None
         self._error: BaseException | None = None
-        self._taken: float | None = None
-        """The behaviour's clock when :meth:`ready` first said yes."""
+        self._taken = False
+        """Whether :meth:`ready` has said yes (the overrun is counted then)."""
         self._thread = threading.Thread(target=self._run, name=name, daemon=True)
         self._thread.start()
 
@@ -74,8 +74,8 @@ class Background(Generic[T]):
             if self.wall_clock:
                 return False
             self._done.wait()
-        if self._taken is None:
-            self._taken = now
+        if not self._taken:
+            self._taken = True
             self.overrun = max(0.0, elapsed - self.allowance) if self.wall_clock else 0.0
         return True
 

@@ -80,10 +80,13 @@ class PendingLook:
     def __init__(self, robot: Robot, detector: StereoMarkerDetector, ids: list[int] | None, allowance: float,
                  *, wall_clock: bool, now: float) -> None:
         left, right, self._T = _pair(robot)
-        self.taken = now
-        """The behaviour's clock when the pair was taken."""
         self._work: Background[StereoResult] = Background(lambda: detector.analyse(left, right, ids), allowance,
                                                           wall_clock=wall_clock, name="stereo detection", now=now)
+
+    @property
+    def taken(self) -> float:
+        """The behaviour's clock when the pair was taken."""
+        return self._work.started
 
     def ready(self, now: float) -> bool:
         return self._work.ready(now)

@@ -214,7 +214,7 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
         self._turned = 0.0
         self._frames = 0
         self._obj = world_object(ctx, s.holding) if s.holding else None
-        self._presenting = None
+        self._presenting: Background | None = None
         if s.mode != Mode.AIR:
             return self.fail(f"the robot is not flying (mode {s.mode.value})")
         if self._obj is None:
@@ -246,9 +246,9 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
         for chain in (ik.left, ik.right):
             p, c, _ = chain.grip(chain.names_of(joints), torso)
             targets.append(GripTarget(np.array([PRESENT[0], p[1], PRESENT[1]]), c, np.array([1.0, 0.0, -1.0])))
-        self._presenting: Background | None = Background(lambda: ik.solve(targets[0], targets[1], torso, joints),
-                                                         PRESENT_TIME, wall_clock=ctx.wall_clock,
-                                                         name="place_on_wall: presenting posture", now=self.elapsed)
+        self._presenting = Background(lambda: ik.solve(targets[0], targets[1], torso, joints), PRESENT_TIME,
+                                      wall_clock=ctx.wall_clock, name="place_on_wall: presenting posture",
+                                      now=self.elapsed)
         head = robot.model.postures["air"].get("head", 0.0)
         robot.set_joint_targets({"head": head + HEAD_TILT}, speed=ARM_SPEED)
 
