@@ -1,7 +1,9 @@
 """What the runner drives: the robot interface behaviours use, plus the simulation's clock and log.
 
 ``aerohumanoid.worlds.create(...)`` returns one for PyBullet; a driver returns one on the robot;
-``tests/stub_robot.py`` is a scripted one.
+``tests/stub_robot.py`` is a scripted one. A backend may also have ``begin() -> str``, which the
+runner calls once, after every behaviour's ``setup`` and before the first tick, and says what it
+returns; the robot arms there (``robot/backend.py``), so no setup runs with it armed.
 """
 
 from __future__ import annotations

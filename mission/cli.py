@@ -189,7 +189,7 @@ def cmd_run(args: argparse.Namespace) -> int:
     except BaseException:
         _abandon(log_writer, observers)
         if backend is not None and not isinstance(backend, int):
-            _close_quietly(backend)  # the robot's is armed by now: disarm it
+            _close_quietly(backend)  # the robot's links are open by now: close them
         raise
     hold()  # Ctrl-C waits until the runner is inside its own handling of it (it releases it there)
     try:

@@ -132,7 +132,8 @@ def cmd_stop(args: argparse.Namespace) -> int:
 
 
 def robot_backend(file: str, mission: Any) -> Any:
-    """The connected, checked and armed robot of ``file``, or an exit code after a message."""
+    """The connected and checked robot of ``file``, or an exit code after a message. It is not armed
+    yet: the runner arms it once the behaviours are set up (``RobotBackend.begin``)."""
     from aerohumanoid.robot.config import load_robot_file
 
     try:
@@ -149,7 +150,8 @@ def robot_backend(file: str, mission: Any) -> Any:
     try:
         backend = connect(cfg, mission.robot, mission)
         backend.restore_on_close = lambda: signal.signal(signal.SIGTERM, previous)
-        print(f"{mission.name}: on robot '{cfg.robot}' ({cfg.flight_unit.link}), pre-flight checks passed, armed")
+        print(f"{mission.name}: on robot '{cfg.robot}' ({cfg.flight_unit.link}), pre-flight checks passed; "
+              "it arms once the behaviours are set up")
         return backend
     except PreflightFailed as e:
         signal.signal(signal.SIGTERM, previous)

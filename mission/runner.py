@@ -6,8 +6,9 @@ current state, and the runner only fires its triggers: a step's outcome (``outco
 compiled mission (the steps it is inside, an end of a sequence or of the mission), never parsed
 from its name. docs/architecture.md ("The tick") describes the loop: each control tick, the active
 behaviour is stepped (``start`` once when its step is entered, ``step`` → Outcome | None,
-``finish`` when it ends; ``setup`` once per run, before anything moves), then ``backend.step()``,
-then one log row, which the log, the metrics and the observers all get or none of them get.
+``finish`` when it ends; ``setup`` once per run, before anything moves and before a backend with a
+``begin`` (the robot) arms), then ``backend.step()``, then one log row, which the log, the metrics and
+the observers all get or none of them get.
 Timeouts are measured in robot time (``backend.time``) and do not count paused time.
 
 Ctrl-C, SIGTERM and SIGHUP abort the active step and run the fallback; a second one skips the rest
@@ -186,6 +187,9 @@ class Runner:
                 finally:
                     self._flush_messages()
                 self.behaviors[path] = b
+        if (begin := getattr(self.backend, "begin", None)) is not None:  # the robot arms only now
+            self.ctx.say(begin())  # or raises: the run cannot start (docs/robot.md, "Failsafes")
+            self.t0 = float(self.backend.time)  # its clock starts at arming
         self.machine = self.compiled.machine(self.model)
         self._notify("on_start", self)
         self._entered()
@@ -340,7 +344,7 @@ class Runner:
             return
         route = self.compiled.table.route(step.path_str, out)
         assert route is not None, (step.path_str, out)  # the compiler routes every outcome of every step
-        if route.target in ("fail", "abort") and not frame_is_nested(step):
+        if route.target in ("fail", "abort") and len(step.path) == 1:  # not in a sequence: ends the mission
             self.reason = "aborted" if route.target == "abort" else "failed"
             route = self._own_fallback(FALLBACK) or route
         self._enter(route.trigger)
@@ -588,11 +592,6 @@ class Runner:
                 output_error = problem if not output_error else f"{output_error}; {problem}"
                 self._say(escape(problem), "bold red")
         return RunResult(self.outcome, report, self.log_path, self.report_path, records, output_error)
-
-
-def frame_is_nested(step: Step) -> bool:
-    """Whether ``step`` is inside a sequence (its routes end the sequence, not the mission)."""
-    return len(step.path) > 1
 
 
 def run_mission(compiled: CompiledMission, backend: Backend, **kwargs: Any) -> RunResult:

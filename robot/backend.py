@@ -38,7 +38,7 @@ from aerohumanoid.robot.flight_link import FlightLink
 FINGER_STALL = 0.002
 """m: both fingers stopped this far short of their closed travel are holding something."""
 KEEPALIVE = 0.1
-"""s: with the rotors off, a tick later than this (a behaviour's setup at work) is covered by a keepalive."""
+"""s: with the rotors off, a tick later than this (a step's start at work, a busy machine) is covered by a keepalive."""
 HISTORY = 800
 """ticks of sensed states kept (8 s: more than camera.max_age plus camera.latency), to pose a camera pair
 by the state it was taken in."""
@@ -131,6 +131,15 @@ class RobotBackend:
     def time(self) -> float:
         return time.monotonic() - self.t0
 
+    def begin(self) -> str:
+        """Arm, and start the clock: the runner calls this once every behaviour's ``setup`` is done,
+        before the first tick (``connect`` leaves the robot checked but unarmed). Raises
+        ``PreflightFailed`` if the unit refuses."""
+        from aerohumanoid.robot.preflight import arm
+
+        arm(self)
+        return "armed (the behaviours were set up before it)"
+
     def start_clock(self) -> None:
         """Time 0 is now (after the pre-flight checks and arming)."""
         self.t0 = self._last_release = time.monotonic()
@@ -144,7 +153,7 @@ class RobotBackend:
             self._keepalive_thread.start()
 
     def _keepalive(self) -> None:
-        """While the rotors are off, keep the link alive through a long tick (a behaviour's setup): the
+        """While the rotors are off, keep the link alive through a long tick (a step's start): the
         unit would otherwise disarm after ``link_land`` s. Never in flight: a runner stuck there must
         let the unit's link-loss failsafe act (docs/robot.md, "Failsafes")."""
         while not self._closing.wait(KEEPALIVE / 2):

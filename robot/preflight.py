@@ -3,7 +3,9 @@
 Nothing moves before every check passed: the flight unit answers, every servo of the model answers,
 motion capture tracks the robot and every object of the robot file, the battery is above its limit
 and, if the mission looks through the camera, the camera delivers frames. Otherwise
-:class:`PreflightFailed` names everything that is missing (the CLI exits 2).
+:class:`PreflightFailed` names everything that is missing (the CLI exits 2). :func:`connect` checks
+and :func:`arm` arms: the runner arms once every behaviour's ``setup`` is done, so that no heavy
+one-off work runs with the robot armed (docs/robot.md, "Failsafes").
 """
 
 from __future__ import annotations
@@ -76,7 +78,8 @@ def _camera(cfg: RobotFile) -> tuple[StereoSource, Any]:
 
 
 def connect(cfg: RobotFile, params: RobotParams, mission: Any) -> RobotBackend:
-    """Open every link, run the pre-flight checks, arm; raises PreflightFailed (nothing armed)."""
+    """Open every link and run the pre-flight checks; raises PreflightFailed (nothing armed). The
+    backend is returned unarmed: the runner arms it (``RobotBackend.begin``, :func:`arm`)."""
     from aerohumanoid.robot.backend import RobotBackend
 
     problems: list[str] = []
@@ -117,17 +120,22 @@ def connect(cfg: RobotFile, params: RobotParams, mission: Any) -> RobotBackend:
             problems.append(f"battery: {tm.battery:.2f} V is below safety.battery_min {cfg.safety.battery_min:g} V")
         elif tm.battery is None and tm.heartbeat > float("-inf"):
             problems.append("battery: the flight unit sent no SYS_STATUS")
-        backend = RobotBackend(cfg, params, link, servos, mocap, stereo, calibration, grabber)
         if not problems:
-            problems += _arm(backend)
+            return RobotBackend(cfg, params, link, servos, mocap, stereo, calibration, grabber)
     except BaseException:
         _close_all(link, opened)
         raise
+    _close_all(link, opened)
+    raise PreflightFailed(problems)
+
+
+def arm(backend: RobotBackend) -> None:
+    """Arm the checked robot and start its clock (time 0 is now); raises PreflightFailed if the unit
+    refuses (the servos then stay held, docs/robot.md, "Servo hold")."""
+    problems = _arm(backend)
     if problems:
-        _close_all(link, opened)
         raise PreflightFailed(problems)
     backend.start_clock()
-    return backend
 
 
 def _servo_problems(cfg: RobotFile, params: RobotParams, servos: ServoBus) -> list[str]:

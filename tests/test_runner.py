@@ -232,6 +232,69 @@ def test_backend_error_ends_the_run_with_log_and_report(tmp_path):
     assert json.loads((tmp_path / "run.json").read_text())["outcome"] == "failed"
 
 
+class ArmingStub(StubRobot):
+    """A backend that arms (as the robot's does): its clock has run since it was made, and starts
+    again at 0 when ``begin`` arms it."""
+
+    def __init__(self, events: list[str], refuse: str | None = None) -> None:
+        super().__init__(on_step=lambda robot: events.append("tick"))
+        self.events, self.refuse = events, refuse
+        self.time = 7.5
+
+    def begin(self) -> str:
+        self.events.append("begin")
+        if self.refuse:
+            raise RuntimeError(self.refuse)
+        self.time = 0.0
+        return "armed"
+
+
+def _setups(monkeypatch, events: list[str], fail: bool = False) -> None:
+    def setup(self, ctx) -> None:
+        events.append("setup")
+        if fail:
+            raise RuntimeError("no design")
+
+    monkeypatch.setattr(stub_robot.Script, "setup", setup)
+
+
+TWO_SCRIPTS = "mission: a\nsteps:\n  - script: {ticks: 3}\n  - script: {ticks: 2}\n"
+
+
+def test_a_backend_that_arms_is_armed_after_every_setup_and_before_the_first_tick(tmp_path, monkeypatch):
+    events: list[str] = []
+    _setups(monkeypatch, events)
+    result, robot, out, _ = run(TWO_SCRIPTS, tmp_path, ArmingStub(events))
+    assert result.outcome == "succeeded"
+    assert events[:4] == ["setup", "setup", "begin", "tick"]
+    assert stub_robot.Script.entries  # the steps ran, after it
+    assert {"t": 0.0, "message": "armed"} in result.report["messages"] and "armed" in out
+    # robot time counts from the arming: the 7.5 s the clock had run before are not the run's
+    assert result.report["robot_time"] == pytest.approx(robot.ticks * robot.params.control.dt)
+
+
+def test_a_setup_that_fails_never_arms_the_robot(tmp_path, monkeypatch):
+    events: list[str] = []
+    _setups(monkeypatch, events, fail=True)
+    result, robot, _, _ = run(TWO_SCRIPTS, tmp_path, ArmingStub(events))
+    assert events == ["setup"] and robot.ticks == 0
+    assert result.outcome == "failed"
+    assert result.report["error"] == "cannot start: RuntimeError in the setup of script_0: no design"
+    assert json.loads((tmp_path / "run.json").read_text())["outcome"] == "failed"
+
+
+def test_a_robot_that_refuses_to_arm_ends_the_run_before_anything_moves(tmp_path, monkeypatch):
+    events: list[str] = []
+    _setups(monkeypatch, events)
+    robot = ArmingStub(events, refuse="flight unit: arming refused (no motion-capture pose)")
+    result, robot, out, _ = run(TWO_SCRIPTS, tmp_path, robot)
+    assert events == ["setup", "setup", "begin"] and robot.ticks == 0 and not stub_robot.Script.entries
+    assert result.outcome == "failed"
+    assert result.report["error"] == "cannot start: RuntimeError: flight unit: arming refused (no motion-capture pose)"
+    assert "Traceback" not in out  # the CLI prints the error (mission/cli.py)
+    assert (tmp_path / "run.json").exists() and (tmp_path / "run.csv").exists()
+
+
 def test_sequence_timeout_stops_children_and_sequence_retry_reenters(tmp_path):
     text = ("mission: s\non_failure: none\nsteps:\n  - sequence:\n      name: seq\n      steps:\n"
             "        - script: {ticks: 3}\n        - forever: {}\n    timeout: 0.5\n    retry: 1\n")

@@ -21,6 +21,7 @@ from pymavlink import mavutil  # noqa: E402
 from scenario import MISSIONS  # noqa: E402
 from sitl_helpers import Watcher, column, hover_mission, sitl  # noqa: E402
 
+from aerohumanoid.behaviors.transform import Transform  # noqa: E402
 from aerohumanoid.mission.cli import main  # noqa: E402
 
 pytestmark = pytest.mark.sitl
@@ -66,6 +67,29 @@ def test_preflight_refuses_a_silent_servo_and_an_untracked_robot(tmp_path, capsy
     assert all(r["armed"] == "0" and float(r["thrust"]) == 0 for r in rows)
     xyz = column(rows, "x", "y", "z")
     assert np.abs(xyz - xyz[0]).max() < 0.02  # nothing moved (the standing robot settles by some mm)
+
+
+def test_the_behaviours_are_set_up_before_arming_and_a_failed_setup_arms_nothing(tmp_path, monkeypatch):
+    seen: list[bool] = []
+
+    def setup(self, ctx) -> None:
+        seen.append(ctx.robot.servos_held is not None or bool(ctx.robot.link.tm.armed))
+        raise RuntimeError("no clutch design")
+
+    monkeypatch.setattr(Transform, "setup", setup)
+    report = tmp_path / "r.json"
+    with sitl(tmp_path) as s:
+        rc = main(["run", str(hover_mission(tmp_path)), "--robot", str(s.profile), "--report", str(report),
+                   "--log", str(tmp_path / "r.csv")])
+        time.sleep(0.3)
+    assert seen == [False]  # neither held nor armed while the setup ran
+    assert rc == 1
+    r = json.loads(report.read_text())
+    assert r["error"] == "cannot start: RuntimeError in the setup of transform_0: no clutch design"
+    summary = s.summary()
+    assert not any(e[1] == "armed" for e in summary["events"]), summary["events"]
+    assert not any(e[1] == "held" for e in summary["servo_events"])  # nor were the servos held
+    assert all(r["armed"] == "0" and float(r["thrust"]) == 0 for r in s.rows())
 
 
 def test_preflight_refuses_a_low_battery(tmp_path, capsys):

@@ -52,6 +52,7 @@ def test_hover_over_the_wire(tmp_path):
         time.sleep(0.5)
     r = json.loads(report.read_text())
     assert rc == 0, r
+    assert r["messages"][0]["message"].startswith("armed")  # after the setups, before the first step
     rates = gcs.rates()
     assert rates["HEARTBEAT"] >= 0.9 and rates["ATTITUDE"] >= 50 and rates["LOCAL_POSITION_NED"] >= 50, rates
     link = r["link"]
