@@ -6,7 +6,8 @@ Headless, one process. CPU time of this process (``time.process_time``), so othe
 machine inflate it less than wall time. The overhead factor compares, in the same run and
 interleaved, blocks of control ticks (``SimRobot.step`` + ``telemetry``, what the runner calls) with
 blocks of the bare physics of the same body from the same state (``stepSimulation`` as many times
-as the tick steps it; the state is saved before and restored after each physics-only block):
+as the tick steps it; the state is saved before and restored after each physics-only block; when
+hovering without gravity, for nothing else holds the body aloft there):
 
     overhead = (tick − physics) / physics,   and the same without the flight controller's update
 
@@ -51,9 +52,13 @@ def per_call_us(fn: Callable[[], object], n: int) -> float:
     return (time.process_time() - t0) / n * 1e6
 
 
-def overhead(robot: SimRobot, repeats: int, ticks: int) -> dict[str, float]:
-    """Median µs per tick of the tick, of its physics alone and of its controller, interleaved."""
+def overhead(robot: SimRobot, repeats: int, ticks: int, airborne: bool = False) -> dict[str, float]:
+    """Median µs per tick of the tick, of its physics alone and of its controller, interleaved.
+    ``airborne``: the physics alone runs without gravity, for no rotor holds the body up there (with
+    gravity it fell to the floor within 0.45 s of the block and lay there, in contact: not the
+    physics of a hovering tick)."""
     cl = robot.client
+    g = p.getPhysicsEngineParameters(physicsClientId=cl)["gravityAccelerationZ"]
     tick_us, phys_us, ctrl_us = [], [], []
     s = robot.state()
 
@@ -64,10 +69,13 @@ def overhead(robot: SimRobot, repeats: int, ticks: int) -> dict[str, float]:
     for _ in range(repeats):
         saved = p.saveState(physicsClientId=cl)
         n_sub = robot._active_substeps
+        if airborne:
+            p.setGravity(0.0, 0.0, 0.0, physicsClientId=cl)
         t0 = time.process_time()
         for _ in range(ticks * n_sub):
             p.stepSimulation(physicsClientId=cl)
         phys_us.append((time.process_time() - t0) / ticks * 1e6)
+        p.setGravity(0.0, 0.0, g, physicsClientId=cl)
         p.restoreState(saved, physicsClientId=cl)
         p.removeState(saved, physicsClientId=cl)
         tick_us.append(per_call_us(tick, ticks))
@@ -190,7 +198,7 @@ def main() -> None:
     for name in ("standing", "hovering"):
         if name == "hovering":
             take_off(robot)
-        o = overhead(robot, args.repeats, args.ticks)
+        o = overhead(robot, args.repeats, args.ticks, airborne=name == "hovering")
         rows.append(o)
         print(f"{name:10} {robot._active_substeps:8d} {o['tick']:8.1f} {o['physics']:8.1f} {o['controller']:8.1f} "
               f"{o['overhead']:9.3f} {o['overhead_without_controller']:11.3f} {1e4 / o['tick']:6.1f}")
