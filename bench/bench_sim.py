@@ -87,6 +87,27 @@ def overhead(robot: SimRobot, repeats: int, ticks: int, airborne: bool = False) 
             "overhead_without_controller": (tk - ph - ct) / ph}
 
 
+def collisions_apart(robot: SimRobot, repeats: int, ticks: int) -> tuple[float, float]:
+    """Median µs per hovering tick with the robot out of the collision detection while apart (the
+    default) and kept in it (``collide_apart``), blocks interleaved; each from the same saved state."""
+    cl = robot.client
+    out: dict[bool, list[float]] = {False: [], True: []}
+
+    def tick() -> None:
+        robot.step()
+        robot.telemetry()
+
+    for _ in range(repeats):
+        for keep in (False, True):
+            saved = p.saveState(physicsClientId=cl)
+            robot.collide_apart = keep
+            out[keep].append(per_call_us(tick, ticks))
+            p.restoreState(saved, physicsClientId=cl)
+            p.removeState(saved, physicsClientId=cl)
+    robot.collide_apart = False
+    return statistics.median(out[False]), statistics.median(out[True])
+
+
 def clearance_from_transforms(model: RobotModel, joints: dict[str, float], rpy: np.ndarray) -> float:
     """``ground.sole_clearance`` as it was worked out before its heights-only form: the reference."""
     base = np.eye(4)
@@ -202,6 +223,9 @@ def main() -> None:
         rows.append(o)
         print(f"{name:10} {robot._active_substeps:8d} {o['tick']:8.1f} {o['physics']:8.1f} {o['controller']:8.1f} "
               f"{o['overhead']:9.3f} {o['overhead_without_controller']:11.3f} {1e4 / o['tick']:6.1f}")
+    apart, kept = collisions_apart(robot, args.repeats, args.ticks)
+    print(f"hovering tick, the robot out of the collision detection while apart {apart:.1f} µs, "
+          f"kept in it {kept:.1f} µs ({kept / apart:.2f}×)")
     n = 20 * args.ticks
     print("pieces of the tick while hovering, µs per call:")
     print(f"  sensing (truth, contacts, mocap, IMU, joints)  {per_call_us(robot._sense, n):8.1f}")

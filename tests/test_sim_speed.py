@@ -1,6 +1,7 @@
 """The simulation's speed-ups keep its physics: free flight at 100 Hz with fewer solver iterations
 only while nothing is near, and the proximity check, though skipped while the robot is clear, still
-switches to the contact rate before anything comes within CONTACT_MARGIN."""
+switches to the contact rate before anything comes within CONTACT_MARGIN; apart, the robot is out of
+the collision detection."""
 
 from __future__ import annotations
 
@@ -115,6 +116,35 @@ def test_an_approaching_body_is_seen_before_it_is_near(hovering):
         assert checked
     finally:
         p.removeBody(box, physicsClientId=cl)
+
+
+def test_apart_the_robot_is_out_of_the_collision_detection_and_flies_as_in_it():
+    """While the proximity check proves it apart, the robot is out of PyBullet's collision detection:
+    it flies the same to the last bit as a robot kept in it (``collide_apart``), and it is back in
+    before it reaches the floor: dropped with the rotors off, it lands on it, not through it."""
+    out, kept = (create("flat", {}, load_robot_params(), seed=0) for _ in range(2))
+    kept.collide_apart = True
+    try:
+        pos = out.state().position.copy()
+        apart = 0
+        for k in range(600):
+            pos[2] = min(1.2, 0.28 + 0.003 * k)
+            for robot in (out, kept):
+                robot.set_flight(FlightSetpoint(FlightMode.POSE, pos.copy(), rpy=np.zeros(3)))
+                robot.step()
+            assert out._colliding is not out._apart and kept._colliding
+            apart += out._apart
+            assert out.truth()["position"].tolist() == kept.truth()["position"].tolist()
+        assert apart > 300
+        out.set_flight(FlightSetpoint())  # rotors off, 1.2 m up
+        for _ in range(150):
+            out.step()
+        assert out._colliding
+        assert out.truth()["position"][2] > 0.05
+        assert p.getContactPoints(bodyA=out.body.id, bodyB=out.floor_id, physicsClientId=out.client)
+    finally:
+        out.close()
+        kept.close()
 
 
 def test_each_heel_wheel_touches_the_floor_at_one_point():

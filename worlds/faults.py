@@ -279,6 +279,7 @@ class _MarkerMoved(_Marker):
                 if region.shape == before.shape and np.allclose(region, before):
                     r.render_regions[i] = after
             self.moved[body] = (list(map(float, pos)), new.tolist())
+        r._clear_ticks = 0  # a body jumped: the proximity check looks again before this tick's physics
 
     def evidence(self) -> dict[str, Any]:
         return {"marker_positions": [{"from": a, "to": b} for a, b in self.moved.values()]}

@@ -187,6 +187,11 @@ class SimRobot:
         """Whether the proximity check proved the robot farther than CONTACT_MARGIN from every other body
         after this tick's physics, more than PyBullet keeps contact points at (its contactBreakingThreshold,
         CONTACT_BREAKING_THRESHOLD): then sensing knows there are none without asking."""
+        self.collide_apart = False
+        """Keep the robot in PyBullet's collision detection while it is apart (True: to compare)."""
+        self._colliding = True
+        self._colliders = [i for i in range(-1, p.getNumJoints(bid, physicsClientId=client))
+                           if p.getCollisionShapeData(bid, i, physicsClientId=client)]
         self._sent: dict[str, Any] = {}
         """The joint motor commands last sent to PyBullet (which keeps them until changed)."""
         for lk in self._joint_links:  # the initial posture, set before the mission starts
@@ -306,6 +311,16 @@ class SimRobot:
             # this tick's physics closes the gap by less than CLEAR_RANGE − CONTACT_MARGIN
             self._apart = self._clear_ticks >= 0 and _BREAKING_THRESHOLD < CONTACT_MARGIN
         return near
+
+    def _set_colliding(self, on: bool) -> None:
+        """Put the robot's links into PyBullet's collision detection, or take them out: out only for
+        the ticks the proximity check has proved it apart (no contact point can arise in their
+        physics), where the links' broadphase and narrowphase, which find nothing, are a third of a
+        step (docs/architecture.md)."""
+        group, mask = (1, -1) if on else (0, 0)  # PyBullet's own for a dynamic link, or none
+        for link in self._colliders:
+            p.setCollisionFilterGroupMask(self.body.id, link, group, mask, physicsClientId=self.client)
+        self._colliding = on
 
     def _contact_forces(self) -> tuple[float, float]:
         """N, the true load on each foot (sole and wheels): the upward part of each contact force on it,
@@ -474,6 +489,8 @@ class SimRobot:
             faults.tick()
         thrust_cmd = cmd[0] if self.setpoint.mode != FlightMode.OFF else [0.0, 0.0, 0.0]
         near = self._near_contact()
+        if (collide := not self._apart or self.collide_apart) != self._colliding:  # apart: nothing touches it
+            self._set_colliding(collide)
         substeps = self.substeps if near else min(self.substeps, self.air_substeps)
         on_wheels = near and self.mode is Mode.WHEEL and self.grasp.held is None
         if on_wheels:
