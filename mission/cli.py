@@ -144,9 +144,16 @@ def cmd_run(args: argparse.Namespace) -> int:
     robot), run, report. One sequence in order, each step a few lines, so it reads best in one place."""
     from rich.console import Console
 
+    from aerohumanoid.mission import replay
     from aerohumanoid.mission.runner import Runner, unimplemented
     from aerohumanoid.mission.signals import hold, release
 
+    if args.replay is not None and (code := replay.apply(args)) is not None:
+        return code
+    if args.file is None:
+        _err("run needs a mission FILE (or --replay REPORT)")
+        return 2
+    args.seed = 0 if args.seed is None else args.seed
     overrides = _parse_sets(args.set or [])
     if overrides is None:
         return 2
@@ -193,8 +200,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise
     hold()  # Ctrl-C waits until the runner is inside its own handling of it (it releases it there)
     try:
+        run_args = replay.RunArgs(args.file, args.seed, args.set or [], getattr(args, "robot", None))
         runner = Runner(compiled, backend, log=log_writer, report_path=report_path, console=console,
-                        realtime=args.realtime, observers=[*observers, *_operator(mission.name)])
+                        realtime=args.realtime, observers=[run_args, *observers, *_operator(mission.name)])
         result = runner.run()  # releases the held Ctrl-C inside its own handling of it
     finally:
         try:
@@ -442,9 +450,11 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
     run_help = "run a mission in PyBullet (headless unless --gui)"
     if full("run"):
         p = sub.add_parser("run", help=run_help)
-        p.add_argument("file", metavar="FILE")
+        p.add_argument("file", metavar="FILE", nargs="?", help="the mission file (none with --replay)")
+        p.add_argument("--replay", metavar="REPORT", help="run a run of this report again: its mission file, seed "
+                       "and --set (docs/missions.md)")
         p.add_argument("--gui", action="store_true", help="open the PyBullet window")
-        p.add_argument("--seed", type=_seed, default=0, help="seed of sensor noise etc. (default 0)")
+        p.add_argument("--seed", type=_seed, default=None, help="seed of sensor noise etc. (default 0)")
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a mission parameter")
         p.add_argument("--report", metavar="PATH", help="report JSON (default runs/<mission>-<time>.json)")
         p.add_argument("--log", metavar="PATH", help="log CSV (default runs/<mission>-<time>.csv)")

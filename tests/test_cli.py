@@ -560,7 +560,7 @@ def test_a_parser_of_the_clis_own_commands_is_built_once_and_parses_each_call_af
     first = run.parse_args(["run", "a.yaml", "--set", "x=1", "--seed", "3"])
     second = run.parse_args(["run", "b.yaml"])
     assert (first.file, first.set, first.seed) == ("a.yaml", ["x=1"], 3)
-    assert (second.file, second.set, second.seed) == ("b.yaml", None, 0)
+    assert (second.file, second.set, second.seed) == ("b.yaml", None, None)  # None: 0, unless --replay gives it
 
 
 def test_a_command_whose_module_cannot_be_imported_says_so(monkeypatch, capsys):
