@@ -50,7 +50,10 @@ Rejected: the walk is where the joints carry the most load. PyBullet's other sol
 at 50 iterations (bench/bench_sim.py's body, median of 5 interleaved blocks): MLCP Dantzig 472 against
 548 µs, but bench/bench_ground.py seeds 0–2 walked 0.0425 ± 0.0011 against 0.0437 ± 0.0002 m/s, drove
 with contact RMS 0.469 against 0.330 N and failed one multimodal run of three: rejected. MLCP PGS (503
-µs) and pyramid friction (enableConeFriction=0, 528 µs) were not tried for fidelity."""
+µs) and pyramid friction (enableConeFriction=0, 528 µs) were not tried for fidelity. Nor does moving
+iterations to the joints help (numNonContactInnerIterations: inner passes over the non-contact rows in
+each outer one; bench/bench_ground.py seeds 0, 1): 20 × 2 (a standing step 0.83× the cost) walked 1 of 2
+at 0.0288 m/s, 15 × 3 (0.64×) and 10 × 5 (0.67×) 0 of 2, against 0.0437 ± 0.0003 m/s at 50 × 1."""
 JOINT_POSITION_GAIN = 0.3
 """PyBullet position-motor gain of the humanoid's servos (fraction of the error corrected per step)."""
 FINGER_CLOSED = 0.02
