@@ -60,7 +60,7 @@ def run_once(path: Path, seed: int, contact_rate_always: bool = False, record: b
         t0, c0 = time.perf_counter(), time.process_time()
         observers: list[object] = [FirstTick()]
         if record:  # the record mission run writes, as this tree writes it
-            from aerohumanoid.mission.record import build_observers
+            from aerohumanoid.mission.record_options import build_observers
 
             opts = argparse.Namespace(no_record=False, record=None, no_images=False, live=False, live_port=0)
             recorders, problem = build_observers(opts, Path(tmp) / "log.csv")

@@ -172,7 +172,7 @@ def cmd_run(args: argparse.Namespace) -> int:
         return 2
     log_path, report_path = Path(outputs["--log"]), Path(outputs["--report"])
     from aerohumanoid.mission.logwriter import LogWriter
-    from aerohumanoid.mission.record import build_observers
+    from aerohumanoid.mission.record_options import build_observers
 
     try:  # the log is locked from here on: another live run cannot take it
         log_writer = LogWriter(log_path)
@@ -459,7 +459,7 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
         p.add_argument("--report", metavar="PATH", help="report JSON (default runs/<mission>-<time>.json)")
         p.add_argument("--log", metavar="PATH", help="log CSV (default runs/<mission>-<time>.csv)")
         p.add_argument("--realtime", action="store_true", help="pace robot time to the wall clock")
-        from aerohumanoid.mission.record import add_run_arguments
+        from aerohumanoid.mission.record_options import add_run_arguments
 
         add_run_arguments(p)
         p.add_argument("--robot", metavar="FILE", help="run on the robot of this connection file (docs/robot.md)")

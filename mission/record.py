@@ -10,12 +10,10 @@ Message times are robot time on the wall clock's date: ``epoch at the start + t`
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
-import sys
 import time
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -51,14 +49,13 @@ from foxglove.messages import (
     Vector3,
 )
 
+from aerohumanoid.mission.record_options import STATE_RATE, _tap_detections, _untap_detections, state_every
+
 if TYPE_CHECKING:
-    from aerohumanoid.mission.runner import Runner, RunObserver
+    from aerohumanoid.mission.runner import Runner
 
 WORLD_FRAME = "world"
 CAMERA_FRAMES = ("camera_left", "camera_right")
-STATE_RATE = 25.0
-"""Hz, rate of the frame transforms, joint states, setpoint and contact channels (the telemetry
-channel has every control tick); bench/bench_record.py measures what each costs."""
 JPEG_QUALITY = 90
 _INFINITIES = (math.inf, -math.inf)
 _IDENTITY = Quaternion(x=0.0, y=0.0, z=0.0, w=1.0)
@@ -117,31 +114,6 @@ def _json_type(v: Any) -> dict[str, Any]:
     if isinstance(v, (int, float, np.floating, np.integer)):
         return {"type": ["number", "null"]}
     return {"type": ["string", "null"]}
-
-
-# ---- detections: what perception handed to behaviours (perception/stereo.py's listeners) ----------
-
-
-def _tap_detections(listener: Callable[[Any], None]) -> None:
-    """Have ``listener(result)`` called with every result perception hands a behaviour while recording
-    (``StereoMarkerDetector.detect``, or a detection made off the loop when the loop takes it); nothing
-    extra is detected."""
-    try:
-        from aerohumanoid.perception.stereo import add_listener
-    except ImportError:  # no OpenCV: no detections either
-        return
-    add_listener(listener)
-
-
-def _untap_detections(listener: Callable[[Any], None]) -> None:
-    stereo = sys.modules.get("aerohumanoid.perception.stereo")  # not loaded: never tapped (nor OpenCV loaded)
-    if stereo is not None:
-        stereo.remove_listener(listener)
-
-
-def state_every(dt: float, state_rate: float) -> int:
-    """Every how many control ticks of ``dt`` s the state channels publish at ``state_rate`` Hz (0: never)."""
-    return max(1, round(1.0 / (dt * state_rate))) if state_rate > 0 else 0
 
 
 # ---- the publisher ----------------------------------------------------------------------------------
@@ -429,52 +401,3 @@ class McapRecorder(FoxglovePublisher):
         if self.writer is not None:
             self.writer.close()
             self.writer = None
-
-
-# ---- mission run's options ---------------------------------------------------------------------------
-
-
-def add_run_arguments(p: argparse.ArgumentParser) -> None:
-    """``--record``, ``--no-record``, ``--no-images``, ``--live``, ``--live-port`` of ``mission run``."""
-    p.add_argument("--record", metavar="PATH", help="MCAP record (default: beside the log, .mcap)")
-    p.add_argument("--no-record", action="store_true", help="write no MCAP record")
-    p.add_argument("--no-images", action="store_true", help="leave the camera images out of the record")
-    p.add_argument("--live", action="store_true", help="serve the run live to Foxglove (WebSocket, loopback)")
-    p.add_argument("--live-port", type=int, default=8765, metavar="PORT", help="port of --live (default 8765)")
-
-
-def build_observers(args: argparse.Namespace, log_path: Path) -> tuple[list[RunObserver], str | None]:
-    """The observers ``mission run`` asks for, or ([], why not) (an unwritable record, a busy port)."""
-    observers: list[Any] = []
-    publisher: FoxglovePublisher | None = None
-    images = not getattr(args, "no_images", False)
-    if not getattr(args, "no_record", False):
-        path = Path(args.record) if getattr(args, "record", None) else log_path.with_suffix(".mcap")
-        if path.is_dir():
-            return [], f"cannot write {path}: it is a directory"
-        if path.resolve() == log_path.resolve():
-            return [], f"the record and the log cannot both be {path}"
-        try:  # its own process, unless --live shares it with the live server
-            if getattr(args, "live", False):
-                publisher = McapRecorder(path, images=images)
-            else:
-                from aerohumanoid.mission.record_process import RecordProcess
-
-                observers.append(RecordProcess(path, images=images))
-        except Exception as e:
-            return [], f"cannot write {path}: {e}"
-        if publisher is not None:
-            observers.append(publisher)
-    if getattr(args, "live", False):
-        from aerohumanoid.mission.live import LiveServer
-
-        if publisher is None:
-            publisher = FoxglovePublisher(images=images)
-            observers.append(publisher)
-        try:
-            observers.append(LiveServer(publisher.context, port=args.live_port))  # last: it stops at the end
-        except Exception as e:
-            if isinstance(publisher, McapRecorder):
-                publisher.close()
-            return [], f"cannot serve --live on port {args.live_port}: {e}"
-    return observers, None

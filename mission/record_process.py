@@ -31,7 +31,7 @@ from pathlib import Path
 from types import SimpleNamespace
 from typing import Any
 
-from aerohumanoid.mission.record import STATE_RATE, _tap_detections, _untap_detections, state_every
+from aerohumanoid.mission.record_options import STATE_RATE, _tap_detections, _untap_detections, state_every
 from aerohumanoid.mission.signals import defer, resume
 
 BATCH = 20

@@ -527,7 +527,8 @@ def test_help_and_validate_import_no_command_module(tmp_path):
 
 def test_run_imports_only_what_the_run_uses(tmp_path):
     """A real (short) run in PyBullet: no other command's module, no optimiser, plotting, cluster or
-    device library (the clutch design comes from the disk cache: computing it takes scipy.optimize)."""
+    device library (the clutch design comes from the disk cache: computing it takes scipy.optimize),
+    nor the Foxglove SDK: the record it writes is its own process's work."""
     from aerohumanoid.control.clutch import cached_clutch_design
     from aerohumanoid.control.model import build_model
     from aerohumanoid.control.params import load_robot_params
@@ -536,7 +537,8 @@ def test_run_imports_only_what_the_run_uses(tmp_path):
     rc, modules = _imported(tmp_path, "run", write(tmp_path, WAIT), "--log", str(tmp_path / "w.csv"))
     assert rc == 0
     assert "pybullet" in modules and "aerohumanoid.control.design" not in modules
-    assert not modules & HEAVY
+    assert not modules & (HEAVY | {"foxglove", "aerohumanoid.mission.record"})
+    assert (tmp_path / "w.mcap").stat().st_size > 0
     assert not [m for m in modules if m.startswith("aerohumanoid.") and m.endswith("_cli")]
 
 

@@ -19,7 +19,8 @@ from websockets.sync.client import connect
 from aerohumanoid.mission.compiler import compile_mission
 from aerohumanoid.mission.language import load_mission
 from aerohumanoid.mission.live import LiveServer
-from aerohumanoid.mission.record import FoxglovePublisher, build_observers
+from aerohumanoid.mission.record import FoxglovePublisher
+from aerohumanoid.mission.record_options import build_observers
 from aerohumanoid.mission.runner import Runner
 
 SUBPROTOCOLS = ["foxglove.sdk.v1", "foxglove.websocket.v1"]
