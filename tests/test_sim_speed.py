@@ -164,3 +164,36 @@ def test_each_heel_wheel_touches_the_floor_at_one_point():
         assert sum(robot.state().foot_forces) > 0.9 * robot.params.weight
     finally:
         robot.close()
+
+
+def test_a_loose_object_falling_far_from_the_robot_lands_on_the_floor_not_in_it():
+    """The physics rate is not the robot's alone: the plate, dropped 1.5 m a few metres from the robot
+    flying apart from everything (free-flight rate and iterations), is stepped finely enough on its way
+    down to land on the floor. At the robot's rate a corner went 10.6 cm into it."""
+    robot = create("wall", {}, load_robot_params(), seed=0)
+    try:
+        pos = robot.state().position.copy()
+        for k in range(300):
+            pos[2] = min(1.2, 0.28 + 0.004 * k)
+            robot.set_flight(FlightSetpoint(FlightMode.POSE, pos.copy(), rpy=np.zeros(3)))
+            robot.step()
+        assert robot._apart and robot._active_substeps == sim.AIR_SUBSTEPS
+        plate = robot.world_objects["plate"]
+        half = np.array(plate.size) / 2
+        corners = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)]) * half
+        p.resetBasePositionAndOrientation(plate.body, [-2.0, 1.5, 1.5], p.getQuaternionFromEuler([0.3, 0.2, 0.0]),
+                                          physicsClientId=robot.client)
+        lowest, finest = [], 0
+        for _ in range(200):
+            robot.set_flight(FlightSetpoint(FlightMode.POSE, pos.copy(), rpy=np.zeros(3)))
+            robot.step()
+            finest = max(finest, robot._active_substeps)
+            x, q = p.getBasePositionAndOrientation(plate.body, physicsClientId=robot.client)
+            R = np.array(p.getMatrixFromQuaternion(q)).reshape(3, 3)
+            lowest.append(float((corners @ R.T + x)[:, 2].min()))
+        assert min(lowest) > -0.02  # 5.4 m/s at the floor: within a step's travel of it
+        assert abs(lowest[-1]) < 0.002  # at rest on it
+        assert finest > sim.PHYSICS_SUBSTEPS and robot._apart  # finer than the contact rate on the way down
+        assert robot._active_substeps == sim.AIR_SUBSTEPS  # and back once it lies still
+    finally:
+        robot.close()
