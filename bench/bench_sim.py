@@ -41,6 +41,7 @@ from aerohumanoid.control import ground
 from aerohumanoid.control.model import FEET_AND_WHEELS, RobotModel
 from aerohumanoid.control.params import load_robot_params
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
+from aerohumanoid.worlds import sim
 from aerohumanoid.worlds.sim import SimRobot
 from aerohumanoid.worlds.world import create
 
@@ -106,6 +107,56 @@ def collisions_apart(robot: SimRobot, repeats: int, ticks: int) -> tuple[float, 
             p.removeState(saved, physicsClientId=cl)
     robot.collide_apart = False
     return statistics.median(out[False]), statistics.median(out[True])
+
+
+def motor_rows(robot: SimRobot, repeats: int, steps: int = 20) -> dict[str, tuple[float, float]]:
+    """What the humanoid's 26 position motors cost a standing physics step: median µs per step, with
+    the motors as PyBullet's constraints (as simulated), and with them off and the torques they
+    applied in that run sent back before each step instead (no constraint rows, the same motion to
+    within the second figure: the largest joint difference, rad, after ``steps`` steps). All from the
+    same saved state; a probe of the solver's cost, not an actuator model (docs/architecture.md)."""
+    cl, bid, idx = robot.client, robot.body.id, robot._act_idx
+    limit = list(robot._act_force)
+    targets = robot._act_cmd.tolist()
+    saved = p.saveState(physicsClientId=cl)
+
+    def start(iterations: int, motors: bool) -> None:
+        p.restoreState(saved, physicsClientId=cl)
+        p.setPhysicsEngineParameter(numSolverIterations=iterations, fixedTimeStep=robot.dt / robot.substeps,
+                                    physicsClientId=cl)
+        if motors:  # as SimRobot sends them
+            p.setJointMotorControlArray(bid, idx, p.POSITION_CONTROL, targetPositions=targets, forces=limit,
+                                        positionGains=[sim.JOINT_POSITION_GAIN] * len(idx),
+                                        velocityGains=[1.0] * len(idx), physicsClientId=cl)
+        else:
+            p.setJointMotorControlArray(bid, idx, p.VELOCITY_CONTROL, forces=[0.0] * len(idx), physicsClientId=cl)
+
+    def joints() -> list[float]:
+        return [s[0] for s in p.getJointStates(bid, idx, physicsClientId=cl)]
+
+    start(sim.SOLVER_ITERATIONS, motors=True)
+    torques = []
+    for _ in range(steps):
+        p.stepSimulation(physicsClientId=cl)
+        torques.append([s[3] for s in p.getJointStates(bid, idx, physicsClientId=cl)])
+    reference = joints()
+    out: dict[str, list[tuple[float, float]]] = {}
+    for _ in range(repeats):
+        for motors, iterations in ((True, sim.SOLVER_ITERATIONS), (False, sim.SOLVER_ITERATIONS), (False, 10)):
+            start(iterations, motors)
+            t0 = time.perf_counter()
+            for tau in torques:
+                if not motors:
+                    p.setJointMotorControlArray(bid, idx, p.TORQUE_CONTROL, forces=tau, physicsClientId=cl)
+                p.stepSimulation(physicsClientId=cl)
+            us = (time.perf_counter() - t0) / steps * 1e6
+            diff = max(abs(a - b) for a, b in zip(joints(), reference, strict=True))
+            name = "position motors" if motors else "their torques, motors off"
+            out.setdefault(f"{name}, {iterations} iterations", []).append((us, diff))
+    start(sim.SOLVER_ITERATIONS, motors=True)  # the robot as it was
+    p.removeState(saved, physicsClientId=cl)
+    robot._active_iterations = -1  # the solver's settings are sent again at the next tick
+    return {k: (statistics.median(u for u, _ in v), max(d for _, d in v)) for k, v in out.items()}
 
 
 def clearance_from_transforms(model: RobotModel, joints: dict[str, float], rpy: np.ndarray) -> float:
@@ -215,6 +266,9 @@ def main() -> None:
           f"CPU µs per 100 Hz tick (median of {args.repeats} interleaved blocks of {args.ticks} ticks)")
     print(f"{'':10} {'substeps':>8} {'tick':>8} {'physics':>8} {'control':>8} {'overhead':>9} "
           f"{'w/o control':>11} {'RTF':>6}")
+    print("a standing physics step, µs (median), and the largest joint difference after 20 steps:")
+    for what, (us, diff) in motor_rows(robot, args.repeats).items():
+        print(f"  {what:<42} {us:8.1f}  {diff:.5f} rad")
     rows = []
     for name in ("standing", "hovering"):
         if name == "hovering":
