@@ -159,6 +159,26 @@ def motor_rows(robot: SimRobot, repeats: int, steps: int = 20) -> dict[str, tupl
     return {k: (statistics.median(u for u, _ in v), max(d for _, d in v)) for k, v in out.items()}
 
 
+def stable_pd_inputs_us(robot: SimRobot, n: int = 300) -> float:
+    """µs a physics step would spend on what a stable PD over the whole chain needs (Tan et al.'s
+    implicit PD): the floating base's mass matrix and bias forces from PyBullet (``flags=1``: the
+    base's 7 position coordinates), at the robot's present state. PyBullet's own ``STABLE_PD_CONTROL``
+    is DeepMimic's character's only (docs/architecture.md)."""
+    cl, bid = robot.client, robot.body.id
+    joints = list(range(p.getNumJoints(bid, physicsClientId=cl)))
+
+    def inputs() -> None:
+        pos, orn = p.getBasePositionAndOrientation(bid, physicsClientId=cl)
+        v, w = p.getBaseVelocity(bid, physicsClientId=cl)
+        js = p.getJointStates(bid, joints, physicsClientId=cl)
+        q = [*pos, *orn, *(s[0] for s in js)]
+        qd = [*v, *w, 0.0, *(s[1] for s in js)]
+        p.calculateMassMatrix(bid, q, flags=1, physicsClientId=cl)
+        p.calculateInverseDynamics(bid, q, qd, [0.0] * len(qd), flags=1, physicsClientId=cl)
+
+    return per_call_us(inputs, n)
+
+
 def clearance_from_transforms(model: RobotModel, joints: dict[str, float], rpy: np.ndarray) -> float:
     """``ground.sole_clearance`` as it was worked out before its heights-only form: the reference."""
     base = np.eye(4)
@@ -269,6 +289,7 @@ def main() -> None:
     print("a standing physics step, µs (median), and the largest joint difference after 20 steps:")
     for what, (us, diff) in motor_rows(robot, args.repeats).items():
         print(f"  {what:<42} {us:8.1f}  {diff:.5f} rad")
+    print(f"  a chain-wide stable PD's inputs (mass matrix, bias forces) {stable_pd_inputs_us(robot):8.1f}")
     rows = []
     for name in ("standing", "hovering"):
         if name == "hovering":
