@@ -134,10 +134,12 @@ def cmd_stop(args: argparse.Namespace) -> int:
 def robot_backend(file: str, mission: Any) -> Any:
     """The connected and checked robot of ``file``, or an exit code after a message. It is not armed
     yet: the runner arms it once the behaviours are set up (``RobotBackend.begin``)."""
-    from aerohumanoid.robot.config import load_robot_file
+    from aerohumanoid.robot.config import load_robot_file, servo_joints, servo_map_errors
 
     try:
         cfg = load_robot_file(file)
+        if errors := servo_map_errors(cfg, servo_joints(mission.robot)):
+            raise MissionInvalid(errors)
     except MissionInvalid as e:
         print(e, file=sys.stderr)
         return 2

@@ -10,7 +10,7 @@ import re
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
 
 from aerohumanoid.mission.errors import MissionError, MissionInvalid
 from aerohumanoid.mission.yamlnodes import Node, load_nodes, plain
@@ -138,10 +138,55 @@ class RobotFile(_Strict):
     camera: Camera | None = None
     safety: Safety = Safety()
     file: str = Field("<robot>", exclude=True)
+    _root: Node | None = PrivateAttr(None)
+    """The file's YAML nodes, for the positions of the checks made after loading (:func:`servo_map_errors`)."""
 
     @property
     def base_dir(self) -> Path:
         return Path(self.file).parent
+
+
+SERVO_GROUPS = ("neck", "arm", "leg", "gripper")
+"""The model's link groups whose joints are driven by a servo of the robot file's map."""
+
+
+def servo_joints(params: Any) -> list[str]:
+    """The joints of ``params``'s model (a ``RobotParams``) that need a servo in ``servos.joints``."""
+    from aerohumanoid.control.model import build_model
+
+    return [lk.name for lk in build_model(params).links[1:] if lk.group in SERVO_GROUPS]
+
+
+def servo_map_errors(cfg: RobotFile, joints: list[str]) -> list[MissionError]:
+    """The servo map's mistakes, each at its place in the file: a joint name the model (``joints``:
+    :func:`servo_joints`) does not have, which a typo makes (the real joint is then unmapped, and
+    this entry would be ignored), and a servo id given to two joints (both would drive one servo)."""
+    root = cfg._root
+    node = None if root is None else root.get("servos")
+    node = None if node is None else node.get("joints")
+
+    def at(*keys: str) -> tuple[int, int]:
+        n = node
+        pos = (0, 0) if n is None else (n.line, n.col)
+        for key in keys:
+            if n is None or n.kind != "map":
+                break
+            pos, n = n.key_pos(key), n.get(key)
+        return pos
+
+    out = []
+    known = set(joints)
+    owner: dict[int, str] = {}
+    for name, servo in cfg.servos.joints.items():
+        if name not in known:
+            out.append(MissionError(f"servos.joints.{name}: the model has no such joint with a servo (its joints: "
+                                    f"{', '.join(joints)})", cfg.file, *at(name)))
+        if servo.id in owner:
+            out.append(MissionError(f"servos.joints.{name}.id: servo {servo.id} is {owner[servo.id]}'s already",
+                                    cfg.file, *at(name, "id")))
+        else:
+            owner[servo.id] = name
+    return out
 
 
 def _locate(root: Node, loc: tuple[Any, ...]) -> tuple[int, int]:
@@ -171,7 +216,9 @@ def load_robot_file(path: str | Path) -> RobotFile:
     if not isinstance(data, dict):
         raise MissionInvalid([MissionError("a robot file is a mapping", file, root.line, root.col)])
     try:
-        return RobotFile.model_validate({**data, "file": file})
+        cfg = RobotFile.model_validate({**data, "file": file})
+        cfg._root = root
+        return cfg
     except ValidationError as e:
         errors = []
         for err in e.errors():

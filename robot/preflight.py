@@ -17,7 +17,7 @@ from aerohumanoid.behaviors.base import needs_camera
 from aerohumanoid.control.params import RobotParams
 from aerohumanoid.robot import wire
 from aerohumanoid.robot.camera import FrameGrabber
-from aerohumanoid.robot.config import RobotFile
+from aerohumanoid.robot.config import RobotFile, servo_joints
 from aerohumanoid.robot.devices import MocapSource, ServoBus, StereoSource
 from aerohumanoid.robot.flight_link import FlightLink
 from aerohumanoid.robot.wire import mavlink
@@ -139,10 +139,7 @@ def arm(backend: RobotBackend) -> None:
 
 
 def _servo_problems(cfg: RobotFile, params: RobotParams, servos: ServoBus) -> list[str]:
-    from aerohumanoid.control.model import build_model
-
-    model = build_model(params)
-    needed = [lk.name for lk in model.links[1:] if lk.group in ("neck", "arm", "leg", "gripper")]
+    needed = servo_joints(params)
     out = []
     unmapped = [n for n in needed if n not in cfg.servos.joints]
     if unmapped:

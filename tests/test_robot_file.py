@@ -48,6 +48,23 @@ def test_errors_are_file_line_col(tmp_path, capsys):
     assert main(["stop", "--robot", str(tmp_path / "missing.yaml")]) == 2
 
 
+def test_a_servo_map_typo_or_a_shared_servo_id_is_refused_at_its_place_before_connecting(tmp_path, capsys):
+    """``l_knee`` is no joint of the model (the leg's are l_hip, l_thigh, l_shin, l_foot): a typo that
+    would leave the real joint unmapped; two joints on servo 7 would both drive it. Each is a
+    FILE:LINE:COL error, exit 2, and nothing is reached (the ports here answer nothing)."""
+    f = tmp_path / "robot.yaml"
+    f.write_text(GOOD.replace("joints: {l_knee: {id: 7, direction: -1}}",
+                              "joints: {\n  l_knee: {id: 7},\n  l_shin: {id: 8},\n  r_shin: {id: 8}}"))
+    rc = main(["run", str(MISSIONS / "hover.yaml"), "--robot", str(f), "--report", str(tmp_path / "r.json"),
+               "--log", str(tmp_path / "r.csv")])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 2
+    assert err[0].startswith(f"{f}:3:3: error: servos.joints.l_knee: the model has no such joint")
+    assert "l_shin" in err[0]
+    assert err[1] == f"{f}:5:12: error: servos.joints.r_shin.id: servo 8 is l_shin's already"
+    assert len(err) == 2 and not (tmp_path / "r.csv").exists()
+
+
 def test_sitl_refuses_an_unknown_world(capsys):
     assert main(["sitl", "--world", "moon"]) == 2
     assert "unknown world 'moon'" in capsys.readouterr().err
