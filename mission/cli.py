@@ -323,8 +323,10 @@ def _type_of(prop: dict[str, Any]) -> str:
 
 
 def behaviors_text() -> str:
-    """Each behaviour with its arguments, units, defaults, needs and phases (plain text)."""
+    """Each behaviour with its arguments, units, defaults, needs, phases and the outcomes its step's
+    ``on`` keys may name (plain text)."""
     from aerohumanoid.behaviors.registry import BEHAVIORS
+    from aerohumanoid.mission.steps import step_outcomes
 
     out: list[str] = []
     for key, cls in BEHAVIORS.items():
@@ -337,6 +339,7 @@ def behaviors_text() -> str:
         out.append(f"    needs: mode {modes}; hands {hands}")
         if cls.phases:
             out.append(f"    phases: {' → '.join(cls.phases)}")
+        out.append(f"    ends: {' | '.join(sorted(step_outcomes(cls)))}")
         props = cls.Args.model_json_schema().get("properties", {})
         for name, field in cls.Args.model_fields.items():
             prop = props.get(name, {})

@@ -191,6 +191,7 @@ def test_behaviors_lists_args_units_needs_and_pending(capsys, pending_behavior):
     assert "fly\n" in out and "needs: mode air" in out
     assert "speed: number [m/s], default 0.3" in out
     assert "phases: travel → settle → hover" in out
+    assert "phases: prepare → move → settle\n    ends: failed | succeeded | timeout\n" in out  # transform's on: keys
     assert "hop   [not implemented yet]" in out
     assert "to: air|leg|wheel, required" in out
 
