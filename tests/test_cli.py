@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -268,8 +269,11 @@ def test_ctrl_c_while_importing_parsing_or_checking_exits_130_quietly(delay):
     files = sorted(str(p) for p in (Path(__file__).parent.parent / "missions").glob("*.yaml"))
     r = _interrupt_after(delay, "validate", *files)
     assert "Traceback" not in r.stderr and "KeyboardInterrupt" not in r.stderr, r.stderr
-    if r.returncode != 0:  # 0: it had finished already
-        assert r.returncode == 130, r.stderr
+    finished = r.stdout.count(": ok (") == len(files)
+    # it had finished already: exit 0, or killed by the SIGINT as the interpreter tore down (Python
+    # resets its handlers to the default there), with every file checked and said
+    if not (finished and r.returncode in (0, -signal.SIGINT)):
+        assert r.returncode == 130, (r.returncode, r.stdout, r.stderr)
         assert r.stderr.strip().splitlines() == ["mission: interrupted before the run started; nothing ran"]
 
 
