@@ -2,7 +2,7 @@
 
 Until :func:`aerohumanoid.mission.cli.main` installs its own handler (exit 130 after cleaning up),
 Ctrl-C ends the process at once with exit 130 and one line, instead of a traceback from whatever
-module was being imported (docs/missions.md, "Running"). Only ``os``, ``signal`` and ``sys`` are
+module was being imported (docs/missions.md, "What a run leaves"). Only ``os``, ``signal`` and ``sys`` are
 imported here; the package's ``__init__`` imports nothing.
 """
 

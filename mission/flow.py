@@ -6,7 +6,7 @@ its work or not, so both are followed. Routes come from the compiled routing tab
 (:mod:`mission.compiler`), the same one the runner's machine executes, so ``on`` jumps, retries,
 a sequence's timeout anywhere inside it, and the fallback are followed exactly as they run; a step
 reachable in several states is checked in each, and an error says by which route it got there
-(docs/missions.md, "Checks").
+(docs/missions.md, "Static checks").
 """
 
 from __future__ import annotations

@@ -1,4 +1,4 @@
-"""The CSV log: one row per control tick (docs/missions.md, "Log and report").
+"""The CSV log: one row per control tick (docs/missions.md, "What a run leaves").
 
 The file is locked while a run writes it (another live run that asks for the same log is refused,
 :class:`LogBusy`), written in batches of :data:`FLUSH_ROWS` rows (so it can be followed while the run

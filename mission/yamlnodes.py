@@ -1,4 +1,5 @@
-"""Safe, bounded YAML loading that keeps the line and column of every node (docs/missions.md, "YAML").
+"""Safe, bounded YAML loading that keeps the line and column of every node (docs/missions.md, "Numbers
+and text" and "Limits").
 
 Only YAML's plain data (mappings with string keys, sequences, strings, numbers, booleans, null) is
 built; any other tag (``!!python/object``, ``!!binary``, custom ``!tags``) is an error at its line,

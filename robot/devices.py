@@ -1,4 +1,4 @@
-"""The robot's devices as the hardware backend sees them (docs/robot.md, "Devices").
+"""The robot's devices as the hardware backend sees them (docs/robot.md, "The robot").
 
 Each is a structural Protocol: the rcb4 servo board (robot/rcb4_bus.py), the motion-capture client
 (robot/mocap.py), the stereo camera (robot/camera.py) and the SITL's own channel

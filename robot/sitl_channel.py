@@ -1,4 +1,4 @@
-"""The runner's side of the SITL's servo and motion-capture channel (docs/robot.md, "SITL channel").
+"""The runner's side of the SITL's servo and motion-capture channel (docs/robot.md, "The SITL channel").
 
 :class:`SitlServoBus` is a :class:`~aerohumanoid.robot.devices.ServoBus` and :class:`SitlMocap` a
 :class:`~aerohumanoid.robot.devices.MocapSource`, over the JSON-lines TCP channel that

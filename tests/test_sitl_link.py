@@ -103,7 +103,7 @@ def test_preflight_refuses_a_low_battery(tmp_path, capsys):
 
 class LossyRelay:
     """UDP relay on loopback between the runner and the flight unit: drops ``loss`` of the datagrams each
-    way and delays the rest by ``delay`` s (the test's injected link, docs/robot.md "Testing")."""
+    way and delays the rest by ``delay`` s (the test's injected link, docs/robot.md "Testing over the wire")."""
 
     def __init__(self, target: tuple[str, int], loss: float, delay: float, seed: int = 1) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

@@ -1,4 +1,4 @@
-"""The SITL's thin channel for the H7 board's servos and the motion capture (docs/robot.md, "SITL channel").
+"""The SITL's thin channel for the H7 board's servos and the motion capture (docs/robot.md, "The SITL channel").
 
 Emulating the H7 board's memory map (what rcb4 talks to) or a mocap vendor's protocol (what
 motioncapture talks to) is not worth it; the seam is the driver interface just below them

@@ -6,7 +6,7 @@ With ``--camera-fps`` a render process serves the head camera (worlds/sitl/rende
 publishes the world's poses to it). Once all listen, the server writes the robot connection file for
 itself (``--profile``), then steps the world at 100 Hz of wall-clock time until SIGINT or SIGTERM.
 ``--truth`` keeps a CSV of the simulated robot's true state every tick and, at exit, a JSON summary
-beside it (docs/robot.md, "SITL").
+beside it (docs/robot.md, "The SITL").
 """
 
 from __future__ import annotations
