@@ -65,7 +65,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "eq. 7-12), computed exactly, and the theta that maximises max tau_y - min tau_y.")
     p.add_argument("--json", action="store_true", help="print the analysis as JSON (SI units)")
     p.add_argument("--plot", metavar="PNG", help="write the feasible-torque figure to PNG")
-    p.add_argument("--robot", metavar="FILE", help=f"robot parameter YAML (default: {DEFAULT_ROBOT_FILE.name})")
+    p.add_argument("--robot", metavar="FILE", help="robot parameter YAML (default: the packaged control/robot.yaml)")
     p.add_argument("--points", type=int, default=361, help="theta grid points over [-pi/2, pi/2] (default 361)")
     p.add_argument("--flat-tol", type=_finite, default=1e-3,
                    help="relative width tolerance under which the curve counts as flat (default 0.001)")

@@ -6,14 +6,14 @@ import argparse
 import sys
 from pathlib import Path
 
-from aerohumanoid.control.params import DEFAULT_ROBOT_FILE, load_robot_params
+from aerohumanoid.control.params import load_robot_params
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:
     """Register ``mission urdf`` (called by mission/cli.py)."""
     p = subparsers.add_parser("urdf", help="the robot model as URDF (for 3D viewers)")
     p.add_argument("-o", "--output", metavar="PATH", help="file to write (default: standard output)")
-    p.add_argument("--robot", metavar="FILE", help=f"robot parameter YAML (default: {DEFAULT_ROBOT_FILE.name})")
+    p.add_argument("--robot", metavar="FILE", help="robot parameter YAML (default: the packaged control/robot.yaml)")
     p.set_defaults(func=run)
 
 
