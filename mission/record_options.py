@@ -54,40 +54,49 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def build_observers(args: argparse.Namespace, log_path: Path) -> tuple[list[RunObserver], str | None]:
-    """The observers ``mission run`` asks for, or ([], why not) (an unwritable record, a busy port)."""
+    """The observers ``mission run`` asks for, or ([], why not) (an unwritable record, a busy port).
+    The live server is started before the record is opened: a busy port leaves any file as it was."""
     observers: list[Any] = []
-    publisher: FoxglovePublisher | None = None
     images = not getattr(args, "no_images", False)
+    live = getattr(args, "live", False)
+    path = None
     if not getattr(args, "no_record", False):
         path = Path(args.record) if getattr(args, "record", None) else log_path.with_suffix(".mcap")
         if path.is_dir():
             return [], f"cannot write {path}: it is a directory"
         if path.resolve() == log_path.resolve():
             return [], f"the record and the log cannot both be {path}"
+    server: Any = None
+    if live:
+        import foxglove
+
+        from aerohumanoid.mission.live import LiveServer
+
+        context = foxglove.Context()
+        try:
+            server = LiveServer(context, port=args.live_port)
+        except Exception as e:
+            return [], f"cannot serve --live on port {args.live_port}: {e}"
+    publisher: FoxglovePublisher | None = None
+    if path is not None:
         try:  # its own process, unless --live shares it with the live server
-            if getattr(args, "live", False):
+            if live:
                 from aerohumanoid.mission.record import McapRecorder
 
-                publisher = McapRecorder(path, images=images)
+                publisher = McapRecorder(path, images=images, context=context)
+                observers.append(publisher)
             else:
                 from aerohumanoid.mission.record_process import RecordProcess
 
                 observers.append(RecordProcess(path, images=images))
         except Exception as e:
+            if server is not None:
+                server.stop()
             return [], f"cannot write {path}: {e}"
-        if publisher is not None:
-            observers.append(publisher)
-    if getattr(args, "live", False):
-        from aerohumanoid.mission.live import LiveServer
-        from aerohumanoid.mission.record import FoxglovePublisher, McapRecorder
-
+    if live:
         if publisher is None:
-            publisher = FoxglovePublisher(images=images)
-            observers.append(publisher)
-        try:
-            observers.append(LiveServer(publisher.context, port=args.live_port))  # last: it stops at the end
-        except Exception as e:
-            if isinstance(publisher, McapRecorder):
-                publisher.close()
-            return [], f"cannot serve --live on port {args.live_port}: {e}"
+            from aerohumanoid.mission.record import FoxglovePublisher
+
+            observers.append(FoxglovePublisher(context, images=images))
+        observers.append(server)  # last: it stops at the end
     return observers, None

@@ -157,5 +157,11 @@ def test_busy_port_is_an_error_before_the_robot_moves(tmp_path):
 
         observers, problem = build_observers(Args(), tmp_path / "x.csv")
         assert observers == [] and problem is not None and str(server.port) in problem
+        Args.no_record, Args.record = False, str(tmp_path / "kept.mcap")  # an earlier run's record
+        (tmp_path / "kept.mcap").write_bytes(b"an earlier record")
+        observers, problem = build_observers(Args(), tmp_path / "x.csv")
+        assert observers == [] and problem is not None and str(server.port) in problem
+        assert (tmp_path / "kept.mcap").read_bytes() == b"an earlier record"  # untouched, not emptied
+        assert sorted(p.name for p in tmp_path.iterdir()) == ["kept.mcap"]
     finally:
         server.stop()
