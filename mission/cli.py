@@ -199,6 +199,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             _close_quietly(backend)  # the robot's links are open by now: close them
         raise
     hold()  # Ctrl-C waits until the runner is inside its own handling of it (it releases it there)
+    log_writer.begin()  # the run starts: its log replaces an earlier one from here on
     try:
         run_args = replay.RunArgs(args.file, args.seed, args.set or [], getattr(args, "robot", None))
         runner = Runner(compiled, backend, log=log_writer, report_path=report_path, console=console,
@@ -228,7 +229,12 @@ def _run_outputs(args: argparse.Namespace, name: str, stamp: str) -> dict[str, s
     outputs = {"--log": log, "--report": report}
     if log and not getattr(args, "no_record", False):  # the MCAP record (docs/recording.md)
         outputs["--record"] = args.record if getattr(args, "record", None) else str(Path(log).with_suffix(".mcap"))
-    return outputs if _outputs_ok({"the mission file": args.file}, outputs) else None
+    inputs: dict[str, str | Path] = {"the mission file": args.file}
+    if getattr(args, "robot", None):
+        inputs["the robot file"] = args.robot
+    if getattr(args, "replay", None):
+        inputs["the replayed report"] = args.replay
+    return outputs if _outputs_ok(inputs, outputs) else None
 
 
 def _world(mission: Any, args: argparse.Namespace, console: Any) -> Any:
@@ -263,7 +269,9 @@ def _close_quietly(backend: Any) -> None:
 
 
 def _abandon(log: Any, observers: list[Any]) -> None:
-    """A run that never started: remove the empty log and records it had opened."""
+    """A run that never started: remove the log if this run made the file, and stop the observers. An
+    earlier run's log, record and report at the paths are left as they were: the log is emptied and
+    a record opened only once the run starts."""
     log.discard()
     for obs in observers:
         end = getattr(obs, "close", None) or getattr(obs, "stop", None)  # a record, a live server
@@ -272,9 +280,6 @@ def _abandon(log: Any, observers: list[Any]) -> None:
                 end()
         except Exception:
             pass
-        path = getattr(obs, "path", None)
-        if isinstance(path, Path) and path.is_file():
-            path.unlink(missing_ok=True)
 
 
 def _operator(name: str) -> list[Any]:

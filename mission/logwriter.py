@@ -1,11 +1,11 @@
 """The CSV log: one row per control tick (docs/missions.md, "What a run leaves").
 
 The file is locked while a run writes it (another live run that asks for the same log is refused,
-:class:`LogBusy`), written in batches of :data:`FLUSH_ROWS` rows (so it can be followed while the run
-goes on) and at close, each row formatted in one ``%`` operation compiled for its cells' types (the
-csv module's per-cell cost was most of a row's), and a
-write that fails (disk full, file too large) stops logging without stopping the mission: the runner
-reports it and the run exits 1.
+:class:`LogBusy`), emptied only once the run starts (:meth:`LogWriter.begin`), written in batches
+of :data:`FLUSH_ROWS` rows (so it can be followed while the run goes on) and at close, each row
+formatted in one ``%`` operation compiled for its cells' types (the csv module's per-cell cost was
+most of a row's), and a write that fails (disk full, file too large) stops logging without stopping
+the mission: the runner reports it and the run exits 1.
 """
 
 from __future__ import annotations
@@ -43,8 +43,10 @@ class LogWriter:
         except BlockingIOError:
             os.close(fd)
             raise LogBusy(f"{self.path} is being written by another run") from None
-        if stat.S_ISREG(os.fstat(fd).st_mode):
-            os.ftruncate(fd, 0)
+        self._regular = stat.S_ISREG(os.fstat(fd).st_mode)
+        self._begun = False
+        """Whether the file has been emptied for this run (:meth:`begin`): not before the run starts, so a
+        run refused or interrupted before it leaves an earlier run's log as it was."""
         self._fd: int | None = fd
         self._buffer = io.StringIO()
         self._writer: Any = csv.writer(self._buffer, lineterminator="\n")
@@ -88,10 +90,28 @@ class LogWriter:
         self._texts = [i for i, k in enumerate(kinds) if not _is_float(k)]
         self._format = ",".join("%.9g" if _is_float(k) else "%s" for k in kinds) + "\n"
 
+    def begin(self) -> None:
+        """Empty the file for this run (the run has started); the first write does it if nobody has."""
+        if self._fd is None or self._begun:
+            return
+        self._begun = True
+        if self._regular:
+            try:
+                os.ftruncate(self._fd, 0)
+            except OSError as e:
+                self.error = f"writing the log {self.path} failed: {e.strerror or e}; logging stopped"
+                self._close_fd()
+
     def flush(self) -> None:
         """Write the buffered rows; on failure stop logging and keep the reason in ``error``."""
         if self._fd is None:
             return
+        if not self._begun:
+            if not self._buffer.tell():
+                return
+            self.begin()
+            if self._fd is None:
+                return
         data = self._buffer.getvalue().encode("utf-8")
         self._buffer.seek(0)
         self._buffer.truncate()
@@ -109,7 +129,8 @@ class LogWriter:
         self._close_fd()
 
     def discard(self) -> None:
-        """Close without writing; remove the file if this writer created it (a run that never started)."""
+        """Close without writing; remove the file if this writer created it (a run that never started: an
+        earlier run's log at the path is left as it was)."""
         self._buffer = io.StringIO()
         self._close_fd()
         if self._created and self._rows == 0:

@@ -375,9 +375,11 @@ class McapRecorder(FoxglovePublisher):
         super().__init__(context, images=images, state_rate=state_rate)
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self.writer: Any = foxglove.open_mcap(self.path, allow_overwrite=True, context=self.context)
+        self.writer: Any = None
+        """The file's writer, opened when the run starts: a run refused before it leaves the path as it was."""
 
     def on_start(self, runner: Runner) -> None:
+        self.writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=self.context)
         super().on_start(runner)
         from aerohumanoid.control.urdf import robot_urdf
 

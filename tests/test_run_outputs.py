@@ -1,0 +1,90 @@
+"""What `mission run` does to files already at its output paths: a run that never starts (refused by
+the robot, a busy --live port) leaves an earlier run's log, record and report as they were; one that
+starts replaces them whole; and no output may be one of its inputs (the robot file, the replayed
+report) (docs/missions.md, "What a run leaves")."""
+
+from __future__ import annotations
+
+import json
+import socket
+from pathlib import Path
+
+import pytest
+
+from aerohumanoid.mission.cli import main
+
+WAIT = "mission: waiter\nsteps:\n  - wait: {seconds: 0.2}\n"
+NOWHERE = """\
+robot: lab
+flight_unit: {link: "udpout:127.0.0.1:9", heartbeat_timeout: 0.3}
+servos: {driver: sitl, port: "tcp://127.0.0.1:9"}
+mocap: {driver: sitl, hostname: "tcp://127.0.0.1:9", robot_body: aerohumanoid}
+"""
+EARLIER = {"log.csv": b"t,state\n0.0,an earlier run\n" * 200, "log.mcap": b"an earlier record",
+           "report.json": b'{"outcome": "an earlier run"}'}
+
+
+def _earlier(tmp_path: Path) -> dict[str, Path]:
+    paths = {}
+    for name, data in EARLIER.items():
+        (tmp_path / name).write_bytes(data)
+        paths[name] = tmp_path / name
+    return paths
+
+
+def _outputs(tmp_path: Path) -> list[str]:
+    return ["--log", str(tmp_path / "log.csv"), "--report", str(tmp_path / "report.json")]
+
+
+def _as_before(paths: dict[str, Path]) -> None:
+    for name, path in paths.items():
+        assert path.read_bytes() == EARLIER[name], f"{name} was changed by a run that never started"
+
+
+@pytest.fixture
+def mission(tmp_path: Path) -> str:
+    (tmp_path / "m.yaml").write_text(WAIT)
+    return str(tmp_path / "m.yaml")
+
+
+def test_a_run_the_robot_refuses_leaves_the_earlier_outputs_as_they_were(tmp_path, mission, capsys):
+    (tmp_path / "robot.yaml").write_text(NOWHERE)
+    paths = _earlier(tmp_path)
+    assert main(["run", mission, "--robot", str(tmp_path / "robot.yaml"), *_outputs(tmp_path)]) == 2
+    assert "pre-flight checks failed, nothing armed" in capsys.readouterr().err
+    _as_before(paths)
+
+
+def test_a_busy_live_port_leaves_the_earlier_outputs_as_they_were(tmp_path, mission, capsys):
+    paths = _earlier(tmp_path)
+    with socket.socket() as busy:
+        busy.bind(("127.0.0.1", 0))
+        busy.listen()
+        port = busy.getsockname()[1]
+        assert main(["run", mission, "--live", "--live-port", str(port), *_outputs(tmp_path)]) == 2
+    assert f"cannot serve --live on port {port}" in capsys.readouterr().err
+    _as_before(paths)
+
+
+def test_a_run_that_starts_replaces_the_earlier_outputs_whole(tmp_path, mission):
+    _earlier(tmp_path)
+    assert main(["run", mission, *_outputs(tmp_path)]) == 0
+    log = (tmp_path / "log.csv").read_text()
+    assert "an earlier run" not in log and log.startswith("t,") and len(log.splitlines()) > 10
+    assert json.loads((tmp_path / "report.json").read_text())["outcome"] == "succeeded"
+    assert (tmp_path / "log.mcap").read_bytes()[:8] == b"\x89MCAP0\r\n"
+
+
+def test_no_output_may_be_the_robot_file_or_the_replayed_report(tmp_path, mission, capsys):
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(NOWHERE)
+    assert main(["run", mission, "--robot", str(robot), "--log", str(robot), "--report", str(tmp_path / "r.json"),
+                 "--no-record"]) == 2
+    assert "the robot file" in capsys.readouterr().err and robot.read_text() == NOWHERE
+    assert main(["run", mission, "--no-record", *_outputs(tmp_path)]) == 0
+    report = tmp_path / "report.json"
+    kept = report.read_bytes()
+    for option in ("--log", "--report"):
+        out = {"--log": str(tmp_path / "l2.csv"), "--report": str(tmp_path / "r2.json"), option: str(report)}
+        assert main(["run", "--replay", str(report), "--no-record", *(x for kv in out.items() for x in kv)]) == 2
+        assert "the replayed report" in capsys.readouterr().err and report.read_bytes() == kept
