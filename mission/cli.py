@@ -142,9 +142,8 @@ def _seed(text: str) -> int:
 def cmd_run(args: argparse.Namespace) -> int:
     """``mission run``: check, probe the outputs, lock the log, build the world (or connect to the
     robot), run, report. One sequence in order, each step a few lines, so it reads best in one place."""
-    from rich.console import Console
-
     from aerohumanoid.mission import replay
+    from aerohumanoid.mission.console import RunConsole
     from aerohumanoid.mission.runner import Runner, unimplemented
     from aerohumanoid.mission.signals import hold, release
 
@@ -187,7 +186,7 @@ def cmd_run(args: argparse.Namespace) -> int:
             _err(problem)
             _abandon(log_writer, observers)
             return 2
-        console = Console(highlight=False, soft_wrap=True, emoji=False)
+        console = RunConsole(highlight=False, soft_wrap=True, emoji=False)
         backend = _world(mission, args, console)
         if backend is None or isinstance(backend, int):  # an int: the robot refused (exit code)
             _abandon(log_writer, observers)

@@ -33,6 +33,7 @@ from rich.markup import escape
 from aerohumanoid.behaviors.base import Behavior, Context, Outcome
 from aerohumanoid.mission.backend import Backend
 from aerohumanoid.mission.compiler import ABORT, FALLBACK, FINALS, RETRY, SEPARATOR, CompiledMission
+from aerohumanoid.mission.console import RunConsole
 from aerohumanoid.mission.errors import MissionInvalid
 from aerohumanoid.mission.logwriter import LogWriter
 from aerohumanoid.mission.metrics import MetricsRecorder
@@ -101,7 +102,7 @@ class Runner:
         self.compiled = compiled
         self.mission = compiled.mission
         self.backend = backend
-        self.console = console or Console(stderr=False, highlight=False, soft_wrap=True, emoji=False)
+        self.console = console or RunConsole(stderr=False, highlight=False, soft_wrap=True, emoji=False)
         self.realtime = realtime
         self.observers = list(observers)
         self.log = log

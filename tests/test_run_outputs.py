@@ -88,3 +88,29 @@ def test_no_output_may_be_the_robot_file_or_the_replayed_report(tmp_path, missio
         out = {"--log": str(tmp_path / "l2.csv"), "--report": str(tmp_path / "r2.json"), option: str(report)}
         assert main(["run", "--replay", str(report), "--no-record", *(x for kv in out.items() for x in kv)]) == 2
         assert "the replayed report" in capsys.readouterr().err and report.read_bytes() == kept
+
+
+@pytest.mark.parametrize("stdout", ["closed pipe", "/dev/full"])
+def test_a_console_nobody_can_read_silences_the_console_not_the_run(tmp_path, mission, stdout):
+    """``mission run … | head -1``: the reader goes away after a line. rich's own console exits the
+    process there (the robot mid-mission, no report); the run must go on to its end and report."""
+    import os
+    import subprocess
+    import sys
+
+    (tmp_path / "m.yaml").write_text(WAIT.replace("0.2", "1.0"))
+    cmd = [sys.executable, "-m", "aerohumanoid.mission.entry", "run", mission, *_outputs(tmp_path), "--no-record"]
+    if stdout == "/dev/full":
+        with open("/dev/full", "w") as full:
+            rc = subprocess.run(cmd, stdout=full, stderr=subprocess.PIPE, timeout=120).returncode
+    else:
+        read, write = os.pipe()
+        os.close(read)  # nobody reads: the first line written breaks the pipe
+        try:
+            rc = subprocess.run(cmd, stdout=write, stderr=subprocess.PIPE, timeout=120).returncode
+        finally:
+            os.close(write)
+    assert rc == 0
+    report = json.loads((tmp_path / "report.json").read_text())
+    assert report["outcome"] == "succeeded" and report["robot_time"] == pytest.approx(1.0, abs=0.05)
+    assert len((tmp_path / "log.csv").read_text().splitlines()) > 90

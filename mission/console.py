@@ -1,0 +1,36 @@
+"""The console a run prints its progress on (docs/missions.md, "What a run leaves").
+
+A reader that goes away (``mission run … | head``, a terminal closed under the run, stdout on a full
+disk) silences the console, never the run: the robot goes on with its mission or its fallback, and
+the log and report are written. rich's own Console exits the process on a broken pipe, which would
+leave a robot in the air with no report.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+from typing import Any
+
+from rich.console import Console
+
+
+class RunConsole(Console):
+    """A rich Console that goes quiet, instead of raising or exiting, once its output cannot be written."""
+
+    def on_broken_pipe(self) -> None:
+        self._silence()
+
+    def print(self, *objects: Any, **kwargs: Any) -> None:
+        try:
+            super().print(*objects, **kwargs)
+        except OSError:  # ENOSPC, EIO, ...: rich hands only a broken pipe to on_broken_pipe
+            self._silence()
+
+    def _silence(self) -> None:
+        self.quiet = True
+        with contextlib.suppress(OSError, ValueError, AttributeError):  # a file with no descriptor keeps it
+            fd = self.file.fileno()
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, fd)  # the interpreter's last flush at exit then finds nothing to fail on
+            os.close(devnull)
