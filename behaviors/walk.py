@@ -44,11 +44,14 @@ WALKED_SHORT = 0.5
 the feet slipped, a servo did not follow, or something held the robot back."""
 AIRBORNE_TIME = 0.1
 """s, both heel sensors reading nothing this long: lifted off."""
+MAX_WALK = 20.0
+"""m, the longest walk one step may ask (7-8 min at the gait's 0.044 m/s): the gait is planned whole
+before the first step, ~3 samples a millimetre."""
 
 
 class WalkArgs(Args):
-    distance: float = Field(description="distance to walk forward (negative: backward)",
-                            json_schema_extra={"unit": "m"})
+    distance: float = Field(ge=-MAX_WALK, le=MAX_WALK, description="distance to walk forward (negative: "
+                            "backward)", json_schema_extra={"unit": "m"})
     step_length: float = Field(0.03, gt=0, le=0.06, description="length of one step",
                                json_schema_extra={"unit": "m"})
     thrust: bool = Field(True, description="thrust assistance (false: walk on the legs alone)")

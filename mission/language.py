@@ -56,6 +56,8 @@ STEP_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 PARAM_NAME = re.compile(r"[A-Za-z_][A-Za-z0-9_]*")
 
 COMMON_KEYS = ("name", "timeout", "retry", "on", "on_failure")
+MAX_RETRY = 100
+"""Most times a step may be entered again: more is a step that never ends, whatever its timeout."""
 MAX_STEPS = 1000
 """Most steps in one list (sibling states of one machine level)."""
 SEQUENCE = "sequence"
@@ -330,8 +332,8 @@ class _Checker:
             else:
                 step.timeout = float(t.value)
         if r is not None:
-            if not is_number(r.value) or not float(r.value).is_integer() or r.value < 0:
-                self.err(r, f"'retry' must be a whole number >= 0 (got {shown(r.value)})")
+            if not is_number(r.value) or not float(r.value).is_integer() or not 0 <= r.value <= MAX_RETRY:
+                self.err(r, f"'retry' must be a whole number from 0 to {MAX_RETRY} (got {shown(r.value)})")
             else:
                 step.retry = int(r.value)
         if on is not None:
@@ -523,6 +525,7 @@ def _check_robot(c: _Checker, m: Mission, robot: Node | None) -> None:
         c.err(robot, "'robot' must be a mapping of parameter overrides, e.g. {payload_mass: 0.1}")
         return
     m.robot_overrides = plain(robot)
+    m.robot_at = (robot.line, robot.col)
     merged = deep_merge(base.model_dump(), m.robot_overrides)
     m.robot = c.validate(RobotParams, robot, "robot: ", "parameter", data=merged) or base
 

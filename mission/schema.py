@@ -22,6 +22,7 @@ from aerohumanoid.behaviors.base import Behavior
 from aerohumanoid.mission.language import (
     COMMON_KEYS,
     MAX_NAME,
+    MAX_RETRY,
     MAX_STEPS,
     MISSION_NAME,
     PARAM_NAME,
@@ -105,7 +106,7 @@ def _common() -> dict[str, Any]:
     return {
         "name": _name("state name, unique among siblings"),
         "timeout": {"anyOf": [number, _REF], "description": "s of robot time; past it the step ends with 'timeout'"},
-        "retry": {"anyOf": [{"type": "integer", "minimum": 0, "exclusiveMaximum": LIMIT}, _REF],
+        "retry": {"anyOf": [{"type": "integer", "minimum": 0, "maximum": MAX_RETRY}, _REF],
                   "description": "re-entries after 'failed' or 'timeout'"},
         "on": {"type": "object", "additionalProperties": False, "propertyNames": {"enum": list(OUTCOMES)},
                "properties": {o: target for o in OUTCOMES}, "description": "outcome: target"},

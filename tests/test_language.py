@@ -127,7 +127,7 @@ def test_structure_errors():
         (11, 11, "'next' is reserved"),
         (15, 11, "duplicate step name 'twin' (first at line 13)"),
         (18, 14, "'timeout' must be a positive, finite number of seconds (got -2)"),
-        (19, 12, "'retry' must be a whole number >= 0 (got 1.5)"),
+        (19, 12, "'retry' must be a whole number from 0 to 100 (got 1.5)"),
         (21, 9, "'on' must be a mapping of outcome: target"),
         (23, 19, "the target of 'timeout' must be a step name"),
     ])
@@ -511,3 +511,12 @@ def test_world_params_follow_the_number_rule_too():
     assert [(e.line, e.col, e.message.split(" (")[0]) for e in errs] == [
         (3, 29, "world_params: 'marker.id': expected a number, got text '7'"),
         (3, 52, "world_params: 'wall': expected true or false, got 'yes'")]
+
+
+def test_a_walk_or_a_retry_too_large_to_end_is_refused_at_its_place():
+    """A walk's gait is planned whole before its first step (1e17 m: memory without end), and a step
+    retried 1e17 times with a tiny timeout never ends: both are errors where they are written."""
+    errs = text_errors("mission: w\nsteps:\n  - walk: {distance: 1e17}\n    retry: 1e17\n    timeout: 1e-300\n")
+    assert [(e.line, e.col) for e in errs] == [(3, 22), (4, 12)]
+    assert "less than or equal to 20" in errs[0].message and "from 0 to 100" in errs[1].message
+    load_mission("ok.yaml", text="mission: w\nsteps:\n  - walk: {distance: -20}\n    retry: 100\n")
