@@ -135,10 +135,11 @@ def robot_backend(file: str, mission: Any) -> Any:
     """The connected and checked robot of ``file``, or an exit code after a message. It is not armed
     yet: the runner arms it once the behaviours are set up (``RobotBackend.begin``)."""
     from aerohumanoid.robot.config import load_robot_file, servo_joints, servo_map_errors
+    from aerohumanoid.robot.mission_check import mission_robot_errors
 
     try:
         cfg = load_robot_file(file)
-        if errors := servo_map_errors(cfg, servo_joints(mission.robot)):
+        if errors := servo_map_errors(cfg, servo_joints(mission.robot)) + mission_robot_errors(cfg, mission):
             raise MissionInvalid(errors)
     except MissionInvalid as e:
         print(e, file=sys.stderr)

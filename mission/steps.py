@@ -103,6 +103,8 @@ class Mission:
     world: str = DEFAULT_WORLD
     world_params: dict[str, Any] = field(default_factory=dict)
     robot_overrides: dict[str, Any] = field(default_factory=dict)
+    robot_at: tuple[int, int] = (1, 1)
+    """(line, col) of the ``robot:`` overrides in the file."""
     robot: RobotParams | None = None
     """The default robot parameters with ``robot_overrides`` applied."""
     params: dict[str, Any] = field(default_factory=dict)

@@ -1,0 +1,34 @@
+"""A mission checked against the robot file it is to run with, before anything is reached
+(robot/mission_check.py; docs/robot.md, "The robot file")."""
+
+from __future__ import annotations
+
+from test_robot_file import GOOD
+
+from aerohumanoid.mission.cli import main
+
+
+def test_a_mission_the_robot_file_does_not_allow_is_refused_at_its_steps_before_connecting(tmp_path, capsys):
+    """A takeoff above and a flight beyond the geofence, a pick of an object motion capture does not
+    track, and overrides of the simulated robot's numbers: each an error at its line, exit 2, and
+    nothing reached (the ports here answer nothing)."""
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(GOOD.replace('joints: {l_knee: {id: 7, direction: -1}}', "joints: {}")
+                     + "safety: {geofence: {min: [-2, -2, 0], max: [2, 2, 1.5]}}\n")
+    mission = tmp_path / "m.yaml"
+    mission.write_text("mission: far\nrobot: {payload_mass: 0.05, control: {rate: 25}}\nsteps:\n"
+                       "  - pick: {object: crate}\n"
+                       "  - transform: {to: air, height: 2.0}\n"
+                       "  - fly: {to: [3.0, 0.0, 1.0]}\n"
+                       "  - fly: {to: [1.0, 0.0, 1.2]}\n"
+                       "  - transform: {to: leg}\n")
+    rc = main(["run", str(mission), "--robot", str(robot), "--report", str(tmp_path / "r.json"),
+               "--log", str(tmp_path / "r.csv")])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 2, err
+    assert err[0].startswith(f"{mission}:2:8: error: robot: control.rate of the simulated robot")
+    assert err[1].startswith(f"{mission}:4:5: error: pick: motion capture tracks no object 'crate'")
+    assert "mocap.objects: plate" in err[1]
+    assert err[2].startswith(f"{mission}:5:5: error: transform: a takeoff to 2 m is outside the geofence")
+    assert err[3].startswith(f"{mission}:6:5: error: fly: [3.0, 0.0, 1.0] is outside the geofence")
+    assert len(err) == 4  # the flight inside the fence and the landing are fine
