@@ -75,27 +75,28 @@ def fields_at(model: type[BaseModel] | None, loc: tuple[Any, ...]) -> list[str]:
     return list(model.model_fields) if model else []
 
 
-def read_text(path: str | Path) -> str:
-    """The text of a mission file: a regular file of at most MAX_FILE_BYTES in UTF-8, or
-    :class:`MissionInvalid` saying where it is not."""
+def read_text(path: str | Path, kind: str = "a mission is a YAML text file") -> str:
+    """The text of a mission file (or what ``kind`` says): a regular file of at most MAX_FILE_BYTES in
+    UTF-8, or :class:`MissionInvalid` saying where it is not. A device or a pipe is refused before it
+    is opened: ``/dev/zero`` would be read without end, a FIFO would wait for a writer."""
     file, f = str(path), Path(path)
     try:
         if f.exists() and not f.is_file():
-            raise MissionInvalid([MissionError("not a regular file (a mission is a YAML text file)", file)])
+            raise MissionInvalid([MissionError(f"not a regular file ({kind})", file)])
         with open(f, "rb") as stream:
             data = stream.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise MissionInvalid([MissionError(f"cannot read the file: {e.strerror or e}", file)]) from None
     if len(data) > MAX_FILE_BYTES:
-        raise MissionInvalid([MissionError(f"the file is larger than {MAX_FILE_BYTES // 1024} KiB: not a mission",
+        raise MissionInvalid([MissionError(f"the file is larger than {MAX_FILE_BYTES // 1024} KiB ({kind})",
                                            file)])
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as e:
         good = data[:e.start].decode("utf-8")
         line, col = position(good, len(good))
-        raise MissionInvalid([MissionError(f"not UTF-8 text: byte 0x{data[e.start]:02x} (mission files are "
-                                           "UTF-8)", file, line, col)]) from None
+        raise MissionInvalid([MissionError(f"not UTF-8 text: byte 0x{data[e.start]:02x} ({kind}, in UTF-8)",
+                                           file, line, col)]) from None
 
 
 def flow_errors(m: Mission, check_flow: Callable[[Mission], Iterable[MissionError]]) -> list[MissionError]:

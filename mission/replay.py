@@ -49,27 +49,42 @@ def _err(message: str) -> None:
 def apply(args: argparse.Namespace) -> int | None:
     """Fill ``args`` (file, seed, set) from the report of ``args.replay``; an exit code (2) after saying
     why it cannot be done, else None."""
+    from aerohumanoid.mission.checkutil import read_text
+    from aerohumanoid.mission.errors import MissionInvalid
+
     path = Path(args.replay)
     if args.file is not None or args.set or args.seed is not None:
         _err("--replay takes the mission file, --seed and --set from the report: give none of them")
         return 2
     try:
-        report = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError) as e:
-        _err(f"cannot read the report {path}: {getattr(e, 'strerror', None) or e}")
+        report = json.loads(read_text(path, "a run's report is a JSON file"))
+    except MissionInvalid as e:
+        print(e, file=sys.stderr)
         return 2
     except json.JSONDecodeError as e:
         print(f"{path}:{e.lineno}:{e.colno}: error: not a JSON report: {e.msg}", file=sys.stderr)
         return 2
+    except (RecursionError, ValueError) as e:  # nested too deep, an integer of thousands of digits
+        _err(f"{path}: not a run's report ({type(e).__name__}: {str(e)[:120]})")
+        return 2
     run = report.get(SECTION) if isinstance(report, dict) else None
-    if not isinstance(run, dict) or not isinstance(run.get("seed"), int) or not isinstance(run.get("set"), list):
+    if not isinstance(run, dict):
         _err(f"{path} has no '{SECTION}' section with the seed and overrides (a report of an older version, "
              "or not a run's report)")
         return 2
-    file = next((f for f in (run.get("file"), run.get("file_absolute")) if isinstance(f, str) and Path(f).is_file()),
-                None)
+    seed, sets = run.get("seed"), run.get("set")
+    if type(seed) is not int or not 0 <= seed < 2**32:
+        _err(f"{path}: '{SECTION}.seed' must be a whole number from 0 to 2**32 - 1 (got {seed!r:.40})")
+        return 2
+    if not isinstance(sets, list) or not all(isinstance(x, str) for x in sets):
+        _err(f"{path}: '{SECTION}.set' must be a list of KEY=VALUE texts (got {sets!r:.60})")
+        return 2
+    named = [f for f in (run.get("file"), run.get("file_absolute")) if isinstance(f, str) and f]
+    file = next((f for f in named if Path(f).is_file()), None)
     if file is None:
-        _err(f"the mission file of {path} is gone: {run.get('file')} ({run.get('file_absolute')})")
+        there = next((f for f in named if Path(f).exists()), None)
+        why = f"{there} is not a regular file" if there else f"is gone: {' ('.join(named) + ')' * (len(named) > 1)}"
+        _err(f"the mission file of {path} {why}" if named else f"{path}: '{SECTION}' names no mission file")
         return 2
     if file_sha256(file) != run.get("file_sha256"):
         print(f"mission: warning: {file} has changed since the run of {path}: replaying it as it is now",

@@ -65,7 +65,7 @@ def test_what_cannot_be_replayed_is_said_in_one_line_with_exit_2(tmp_path, first
     assert main(["run", "--replay", str(old)]) == 2
     assert "no 'run' section" in capsys.readouterr().err
     assert main(["run", "--replay", str(tmp_path / "missing.json")]) == 2
-    assert "cannot read the report" in capsys.readouterr().err
+    assert capsys.readouterr().err.startswith(f"{tmp_path / 'missing.json'}:1:1: error: cannot read the file")
     data = json.loads(report.read_text())
     data["run"]["file"] = data["run"]["file_absolute"] = str(tmp_path / "gone.yaml")
     report.write_text(json.dumps(data), encoding="utf-8")
@@ -73,3 +73,26 @@ def test_what_cannot_be_replayed_is_said_in_one_line_with_exit_2(tmp_path, first
     assert "is gone" in capsys.readouterr().err
     assert main(["run"]) == 2
     assert "needs a mission FILE" in capsys.readouterr().err
+
+
+def test_a_report_that_is_a_device_a_pipe_or_damaged_is_refused_without_reading_it_all(tmp_path, first, capsys):
+    """/dev/zero would be read without end, a FIFO would wait for a writer; a report's seed is checked
+    as --seed is; JSON nested past Python's recursion limit is not a report."""
+    import os
+
+    _, _, report = first
+    fifo = tmp_path / "fifo.json"
+    os.mkfifo(fifo)
+    for path in ("/dev/zero", str(fifo)):
+        assert main(["run", "--replay", path]) == 2
+        assert "not a regular file (a run's report is a JSON file)" in capsys.readouterr().err
+    data = json.loads(report.read_text())
+    for seed in (-5, True, 2**70, "5"):
+        data["run"]["seed"] = seed
+        report.write_text(json.dumps(data), encoding="utf-8")
+        assert main(["run", "--replay", str(report)]) == 2
+        assert "'run.seed' must be a whole number from 0 to 2**32 - 1" in capsys.readouterr().err
+    deep = tmp_path / "deep.json"
+    deep.write_text("[" * 100000 + "]" * 100000, encoding="utf-8")
+    assert main(["run", "--replay", str(deep)]) == 2
+    assert "not a run's report (RecursionError" in capsys.readouterr().err
