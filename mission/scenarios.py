@@ -355,6 +355,13 @@ class _Recorder:
     def on_end(self, report: dict[str, Any]) -> None: ...
 
 
+def output_paths(sf: ScenarioFile, scenario: Scenario, log_dir: Path) -> dict[str, Path]:
+    """The log CSV and report JSON a scenario's run writes in ``log_dir`` (``mission test --out``):
+    ``{"log_path": <mission>-<scenario>.csv, "report_path": <mission>-<scenario>.json}``."""
+    stem = f"{sf.compiled.mission.name}-{scenario.name}"
+    return {"log_path": log_dir / f"{stem}.csv", "report_path": log_dir / f"{stem}.json"}
+
+
 def run_scenario(sf: ScenarioFile, scenario: Scenario, *, log_dir: Path | None = None,
                  keep_rows: bool = True) -> ScenarioResult:
     """Run one scenario (headless) and judge it; ``keep_rows``: keep every tick's row in the result."""
@@ -375,8 +382,7 @@ def run_scenario(sf: ScenarioFile, scenario: Scenario, *, log_dir: Path | None =
         backend = create(m.world, m.world_params, m.robot, scenario.seed, camera=load_calibration())
         backend.faults.install(scenario.faults)
         rec = _Recorder(keep_rows)
-        stem = f"{m.name}-{scenario.name}"
-        logs = {} if log_dir is None else {"log_path": log_dir / f"{stem}.csv", "report_path": log_dir / f"{stem}.json"}
+        logs = {} if log_dir is None else output_paths(sf, scenario, log_dir)
         result = Runner(sf.compiled, backend, console=console, observers=[backend.faults, rec], **logs).run()
         res.outcome, res.report, res.path, res.rows = result.outcome, result.report, rec.path, rec.rows
         res.robot_time = float(result.report["robot_time"])

@@ -73,9 +73,14 @@ def validate_scenarios(file: str) -> bool:
     return True
 
 
-def _outputs_problem(args: argparse.Namespace, inputs: list[str]) -> str | None:
-    """Why --junit or --out cannot be written (probed before anything runs, see mission.outputs), or None."""
+def _outputs_problem(args: argparse.Namespace, files: Sequence[Any], todo: Sequence[tuple[Any, Any]]) -> str | None:
+    """Why --junit or a scenario's --out log or report cannot be written, or None.
+
+    Every output is checked against every input (each scenario file and the mission it tests) and
+    against the others, also through symlinks and hard links, and probed, before anything runs: the
+    checks of ``mission run`` (mission.outputs)."""
     from aerohumanoid.mission.outputs import check_outputs
+    from aerohumanoid.mission.scenarios import output_paths
 
     if args.out:
         out = Path(args.out)
@@ -85,10 +90,22 @@ def _outputs_problem(args: argparse.Namespace, inputs: list[str]) -> str | None:
             out.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             return f"--out {out}: {e.strerror or e}"
-    outputs = {"--junit": args.junit} if args.junit else {}
+    inputs: dict[str, str | Path] = {}
+    for i, sf in enumerate(files):
+        inputs[f"scenario file {i + 1}"] = sf.file
+        inputs[f"the mission file of {sf.file}"] = sf.mission_file
+    outputs: dict[str, str | Path] = {"--junit": args.junit} if args.junit else {}
     if args.out:
-        outputs["--out"] = str(Path(args.out) / ".probe")
-    return check_outputs({f"scenario file {i + 1}": f for i, f in enumerate(inputs)}, outputs)
+        for sf, s in todo:
+            paths = output_paths(sf, s, Path(args.out))
+            for kind, key in (("log", "log_path"), ("report", "report_path")):
+                what = f"--out {kind} ({sf.file}::{s.name})"
+                n = 1
+                while what in outputs:  # the same file given twice: its outputs collide, say so
+                    n += 1
+                    what = f"--out {kind} ({sf.file}::{s.name}, given {n} times)"
+                outputs[what] = paths[key]
+    return check_outputs(inputs, outputs)
 
 
 def cmd_test(args: argparse.Namespace) -> int:
@@ -107,15 +124,15 @@ def cmd_test(args: argparse.Namespace) -> int:
                 print(error, file=sys.stderr)
     if bad:
         return 2
-    problem = _outputs_problem(args, [f.file for f in files])
-    if problem:
-        print(f"mission: error: {problem}", file=sys.stderr)
-        return 2
-    console = Console(highlight=False, soft_wrap=True, emoji=False)
     todo = [(sf, s) for sf in files for s in sf.scenarios if not args.k or args.k in s.name]
     if not todo:
         print(f"mission: error: no scenario matches -k {args.k!r}", file=sys.stderr)
         return 2
+    problem = _outputs_problem(args, files, todo)
+    if problem:
+        print(f"mission: error: {problem}", file=sys.stderr)
+        return 2
+    console = Console(highlight=False, soft_wrap=True, emoji=False)
     log_dir = Path(args.out) if args.out else None
     results = []
     wall0 = time.monotonic()
@@ -139,7 +156,11 @@ def cmd_test(args: argparse.Namespace) -> int:
     if args.junit:
         from aerohumanoid.mission.junit import write_junit
 
-        write_junit(results, args.junit)
+        try:
+            write_junit(results, args.junit)
+        except OSError as e:  # probed before the run, but the disk can fill up or vanish since
+            print(f"mission: error: cannot write --junit {args.junit}: {e.strerror or e}", file=sys.stderr)
+            return 1
         console.print(f"junit: {escape(args.junit)}")
     return 1 if failed else 0
 

@@ -185,3 +185,72 @@ def test_mission_test_runs_judges_and_writes_junit(tmp_path, capsys):
     assert cases["lifted_off"].find("failure") is None
     assert cases["wrong_expectation"].find("failure").get("message") == "outcome failed, expected succeeded"
     assert "no ArUco marker" in cases["no_marker_here"].find("error").get("message")
+
+
+TINY = "mission: q\nsteps:\n  - wait: {seconds: 0.1}\n"
+TINY_TEST = "mission: {mission}\nscenarios:\n  - name: a\n    faults: []\n    expect: {{outcome: succeeded}}\n"
+
+
+def _tiny(tmp_path: Path, name: str = "ok.test.yaml", mission: str = "q.yaml") -> Path:
+    """A 0.1 s mission and a scenario file testing it (a run would take a fraction of a second)."""
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    (tmp_path / mission).write_text(TINY, encoding="utf-8")
+    f = tmp_path / name
+    f.write_text(TINY_TEST.format(mission=mission), encoding="utf-8")
+    return f
+
+
+def test_junit_on_the_mission_file_is_refused_before_anything_runs(tmp_path, capsys):
+    f = _tiny(tmp_path)
+    mission = tmp_path / "q.yaml"
+    (tmp_path / "sym.xml").symlink_to(mission)
+    (tmp_path / "hard.xml").hardlink_to(mission)
+    for junit in (mission, tmp_path / "sym.xml", tmp_path / "hard.xml"):
+        assert main(["test", str(f), "--junit", str(junit)]) == 2
+        captured = capsys.readouterr()
+        assert f"is the mission file of {f} ({mission}): writing it would destroy it" in captured.err
+        assert "pass" not in captured.out  # nothing ran
+        assert mission.read_text(encoding="utf-8") == TINY
+    default = tmp_path / "d.test.yaml"  # no 'mission:': the mission beside it, d.yaml, is protected too
+    default.write_text(TINY_TEST.format(mission="d.yaml").split("\n", 1)[1], encoding="utf-8")
+    (tmp_path / "d.yaml").write_text(TINY, encoding="utf-8")
+    assert main(["test", str(default), "--junit", str(tmp_path / "d.yaml")]) == 2
+    assert "is the mission file of" in capsys.readouterr().err
+    assert (tmp_path / "d.yaml").read_text(encoding="utf-8") == TINY
+
+
+def test_out_report_on_the_mission_file_is_refused(tmp_path, capsys):
+    t = _tiny(tmp_path, "t.test.yaml", mission="q-a.json")  # named like the report <mission>-<scenario>.json
+    assert main(["test", str(t), "--out", str(tmp_path)]) == 2
+    assert f"--out report ({t}::a) {tmp_path / 'q-a.json'} is the mission file of {t}" in capsys.readouterr().err
+    assert (tmp_path / "q-a.json").read_text(encoding="utf-8") == TINY
+
+
+def test_out_log_on_the_scenario_file_is_refused(tmp_path, capsys):
+    s = _tiny(tmp_path, "q-a.csv")  # named like the log <mission>-<scenario>.csv
+    text = s.read_text(encoding="utf-8")
+    assert main(["test", str(s), "--out", str(tmp_path)]) == 2
+    assert f"--out log ({s}::a) {s} is scenario file 1 ({s}): writing it would destroy it" in capsys.readouterr().err
+    assert s.read_text(encoding="utf-8") == text
+
+
+def test_outputs_that_would_overwrite_each_other_are_refused(tmp_path, capsys):
+    ok = _tiny(tmp_path)
+    out = tmp_path / "out"
+    assert main(["test", str(ok), "--junit", str(out / "q-a.csv"), "--out", str(out)]) == 2
+    assert f"--out log ({ok}::a) and --junit are the same file ({out / 'q-a.csv'})" in capsys.readouterr().err
+    assert main(["test", str(ok), str(ok), "--out", str(out)]) == 2  # one file twice: the same logs
+    assert f"--out log ({ok}::a, given 2 times) and --out log ({ok}::a) are the same" in capsys.readouterr().err
+    assert not list(out.iterdir())  # nothing ran, nothing was written
+    assert main(["test", str(ok), "--junit", str(out / "j.xml"), "--out", str(out)]) == 0  # apart, they run
+    assert sorted(p.name for p in out.iterdir()) == ["j.xml", "q-a.csv", "q-a.json"]
+
+
+def test_junit_that_fails_after_the_run_is_one_line_not_a_traceback(tmp_path, capsys, monkeypatch):
+    def full(results: object, path: object) -> None:
+        raise OSError(28, "No space left on device")
+
+    monkeypatch.setattr("aerohumanoid.mission.junit.write_junit", full)
+    assert main(["test", str(_tiny(tmp_path)), "--junit", str(tmp_path / "j.xml")]) == 1
+    last = capsys.readouterr().err.strip().splitlines()[-1]
+    assert last == f"mission: error: cannot write --junit {tmp_path / 'j.xml'}: No space left on device"
