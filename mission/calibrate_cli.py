@@ -91,6 +91,17 @@ def _report(res_summary: dict, output: str) -> str:
     return "\n".join(lines)
 
 
+def _output_problem(out: str | Path, lefts: list[str], rights: list[str]) -> str | None:
+    """Why ``-o`` cannot be written (an input image, also through a link; a directory or device;
+    unwritable), probed before the calibration runs as ``mission run`` probes its outputs, or None."""
+    from aerohumanoid.mission.outputs import check_outputs
+
+    inputs: dict[str, str | Path] = {f"--{side} image {i + 1}": f
+                                     for side, files in (("left", lefts), ("right", rights))
+                                     for i, f in enumerate(files)}
+    return check_outputs(inputs, {"-o": out})
+
+
 def run(args: argparse.Namespace) -> int:
     """The ``calibrate`` command; returns the exit code."""
     def fail(message: str) -> int:
@@ -98,8 +109,6 @@ def run(args: argparse.Namespace) -> int:
         return 2
 
     out = Path(args.output)
-    if out.is_dir():
-        return fail(f"cannot write {out}: it is a directory")
     if args.board == "charuco" and args.marker is None:
         return fail("--board charuco needs --marker (the side of its markers, m)")
     try:
@@ -113,6 +122,9 @@ def run(args: argparse.Namespace) -> int:
         if len(lefts) != len(rights):
             return fail(f"{len(lefts)} left images but {len(rights)} right images (they are paired in "
                         "sorted name order)")
+        problem = _output_problem(args.output, lefts, rights)
+        if problem:  # before any image is read: not an input, not a device, writable
+            return fail(problem)
         pairs = [(read_image(a), read_image(b)) for a, b in zip(lefts, rights, strict=True)]
         res = calibrate_stereo(pairs, board, names=[f"{a} / {b}" for a, b in zip(lefts, rights, strict=True)],
                                min_views=args.min_views, marker_size=args.marker_size,

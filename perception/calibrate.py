@@ -36,6 +36,9 @@ DISTORTION_FLAGS: dict[str, int] = {
 }
 """calibrateCamera / stereoCalibrate flags of each lens model."""
 _CRITERIA = (cv2.TERM_CRITERIA_COUNT | cv2.TERM_CRITERIA_EPS, 100, 1e-9)
+CHESSBOARD_MIN_SQUARES = 4
+"""fewest squares of a chessboard each way: cv2.findChessboardCornersSB refuses a grid of interior
+corners (one fewer each way) that is not more than 2 wide and high."""
 
 
 class CalibrateError(ValueError):
@@ -58,6 +61,11 @@ class Board:
             raise ValueError(f"board must be charuco or chessboard, got {self.kind!r}")
         if len(self.squares) != 2 or min(self.squares) < 2 or max(self.squares) > 100:
             raise ValueError(f"squares must be COLSxROWS with 2..100 each, got {self.squares}")
+        if self.kind == "chessboard" and min(self.squares) < CHESSBOARD_MIN_SQUARES:
+            raise ValueError(f"a chessboard needs at least {CHESSBOARD_MIN_SQUARES}x{CHESSBOARD_MIN_SQUARES} "
+                             f"squares (OpenCV finds its interior corners only on a grid of at least "
+                             f"{CHESSBOARD_MIN_SQUARES - 1}x{CHESSBOARD_MIN_SQUARES - 1}), got "
+                             f"{self.squares[0]}x{self.squares[1]}")
         if not (np.isfinite(self.square) and 0.001 <= self.square <= 1.0):
             raise ValueError(f"square must be a side in m between 0.001 and 1, got {self.square}")
         if self.kind == "charuco":
@@ -310,5 +318,5 @@ def _rectified_epipolar_error(size: tuple[int, int], k_l: np.ndarray, d_l: np.nd
     return float(np.mean(np.concatenate(dy)))
 
 
-__all__ = ["DISTORTION_FLAGS", "Board", "BoardDetector", "CalibrateError", "Detection", "StereoCalibrationResult",
-           "calibrate_stereo"]
+__all__ = ["CHESSBOARD_MIN_SQUARES", "DISTORTION_FLAGS", "Board", "BoardDetector", "CalibrateError", "Detection",
+           "StereoCalibrationResult", "calibrate_stereo"]

@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 import json
 import stat
+import struct
 import sys
 from pathlib import Path
 
@@ -39,10 +40,38 @@ def read_image(path: str, max_bytes: int = MAX_IMAGE_BYTES) -> np.ndarray:
             raw = f.read(max_bytes + 1)
     except OSError as err:
         raise ValueError(f"{path}: cannot read: {err.strerror or err}") from None
-    img = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_GRAYSCALE) if 0 < len(raw) <= max_bytes else None
+    try:
+        img = cv2.imdecode(np.frombuffer(raw, np.uint8), cv2.IMREAD_GRAYSCALE) if 0 < len(raw) <= max_bytes else None
+    except cv2.error as err:  # OpenCV refuses e.g. a header claiming more pixels than it decodes
+        raise ValueError(f"{path}: not a readable image ({_refusal(raw, err)})") from None
     if img is None:
         raise ValueError(f"{path}: not a readable image")
     return img
+
+
+_PNG_SIGNATURE = b"\x89PNG\r\n\x1a\n"
+
+
+def _refusal(raw: bytes, err: cv2.error) -> str:
+    """Why OpenCV refused to decode ``raw``, in words (its size when the header gives one)."""
+    text = str(getattr(err, "err", "") or err).strip()
+    if "CV_IO_MAX_IMAGE" not in text:
+        return f"OpenCV: {text.splitlines()[-1] if text else 'decoding failed'}"
+    if raw.startswith(_PNG_SIGNATURE) and raw[12:16] == b"IHDR" and len(raw) >= 24:
+        w, h = struct.unpack(">II", raw[16:24])
+        return f"its header claims {w}x{h} px, more than OpenCV decodes"
+    return "its header claims more pixels than OpenCV decodes"
+
+
+def _marker_id(text: str) -> int:
+    """An ``--id``: a whole number from 0 (ArUco ids count from 0)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"a marker id is 0 or more, got {value}")
+    return value
 
 
 def _check_size(path: str, img: np.ndarray, size: tuple[int, int]) -> None:
@@ -96,7 +125,7 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--calib", required=True, metavar="FILE", help="stereo calibration YAML")
     p.add_argument("--json", action="store_true",
                    help='print {"markers": [{"id", "position", "normal", "reprojection_error", ...}]}')
-    p.add_argument("--id", type=int, action="append", metavar="ID",
+    p.add_argument("--id", type=_marker_id, action="append", metavar="ID",
                    help="only this marker id (repeatable)")
     p.set_defaults(func=run)
 

@@ -14,6 +14,11 @@ under 0.3 px, rectified epipolar error under 0.12 px. Asserted with margin below
 from __future__ import annotations
 
 import json
+import os
+import shutil
+import struct
+import zlib
+from pathlib import Path
 
 import cv2
 import numpy as np
@@ -152,3 +157,76 @@ def test_bad_inputs_exit_2_with_a_message(views, tmp_path, capsys):
     assert code == 2 and "unknown ArUco dictionary 'DICT_4X4_51'" in err
     code, _, err = _calibrate(capsys, *_charuco_args(views, tmp_path))
     assert code == 2 and "it is a directory" in err
+
+
+def _copies(views: Path, folder: Path, n: int) -> Path:
+    """The first ``n`` ChArUco pairs copied into ``folder`` (a test may lose them)."""
+    folder.mkdir(parents=True, exist_ok=True)
+    for i in range(n):
+        for side in "LR":
+            shutil.copy(views / f"c{side}{i:02d}.png", folder / f"c{side}{i:02d}.png")
+    return folder
+
+
+def test_output_that_is_an_input_image_is_refused_before_the_calibration(views, tmp_path, capsys):
+    folder = _copies(views, tmp_path / "v", 4)
+    image = folder / "cL03.png"
+    before = image.read_bytes()
+    (folder / "hard.yaml").hardlink_to(folder / "cR01.png")
+    (folder / "sym.yaml").symlink_to(image)
+    for out, what in ((image, "--left image 4"), (folder / "hard.yaml", "--right image 2"),
+                      (folder / "sym.yaml", "--left image 4")):
+        code, stdout, err = _calibrate(capsys, *_charuco_args(folder, out), "--min-views", "3")
+        assert code == 2, stdout
+        assert f"-o {out} is {what} (" in err and "writing it would destroy it" in err
+    assert image.read_bytes() == before and (folder / "cR01.png").read_bytes() == (views / "cR01.png").read_bytes()
+
+
+def test_unwritable_output_is_refused_before_any_image_is_read(tmp_path, capsys):
+    junk = tmp_path / "L0.png"
+    junk.write_bytes(b"not an image: reading it would fail")
+    args = ["--left", str(junk), "--right", str(junk), "--squares", "10x7", "--square", "0.03", "--marker", "0.022"]
+    for out in ("/dev/null", "/dev/full"):
+        code, stdout, err = _calibrate(capsys, *args, "-o", out)
+        assert code == 2 and f"wrote {out}" not in stdout
+        assert f"cannot write -o {out}: it is not a regular file (a device, pipe or socket)" in err
+        assert "not a readable image" not in err  # refused before the images were read
+    code, _, err = _calibrate(capsys, *args, "-o", str(junk / "c.yaml"))
+    assert code == 2 and "a folder on its path is a file" in err
+    if os.geteuid() != 0:  # root writes into a read-only folder
+        ro = tmp_path / "ro"
+        ro.mkdir(mode=0o555)
+        code, _, err = _calibrate(capsys, *args, "-o", str(ro / "c.yaml"))
+        assert code == 2 and f"cannot write -o {ro / 'c.yaml'}: Permission denied" in err
+
+
+def test_chessboard_smaller_than_opencv_takes_is_refused(tmp_path, capsys):
+    blank = tmp_path / "blank.png"
+    cv2.imwrite(str(blank), np.full((480, 640), 200, np.uint8))
+    args = ["--left", str(blank), "--right", str(blank), "--board", "chessboard", "--square", "0.04",
+            "-o", str(tmp_path / "c.yaml")]
+    for squares in ("2x2", "3x8", "8x3"):
+        code, _, err = _calibrate(capsys, *args, "--squares", squares)
+        assert code == 2 and "internal error" not in err, err
+        assert f"a chessboard needs at least 4x4 squares (OpenCV finds its interior corners only on a grid of " \
+               f"at least 3x3), got {squares}" in err
+    code, _, err = _calibrate(capsys, *args, "--squares", "4x4")  # the smallest OpenCV takes: looked for
+    assert code == 2 and "found 0 usable views of 1" in err
+
+
+def _png_header_only(width: int, height: int) -> bytes:
+    """A PNG of a few bytes whose header claims ``width`` x ``height`` grey pixels."""
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(b"\0" * 16)) + chunk(b"IEND", b""))
+
+
+def test_image_claiming_more_pixels_than_opencv_decodes_is_named(tmp_path, capsys):
+    huge = tmp_path / "L00.png"
+    huge.write_bytes(_png_header_only(60000, 60000))
+    code, _, err = _calibrate(capsys, "--left", str(huge), "--right", str(huge), "--squares", "10x7",
+                              "--square", "0.03", "--marker", "0.022", "-o", str(tmp_path / "c.yaml"))
+    assert code == 2 and "internal error" not in err, err
+    assert err.strip().splitlines()[-1] == (f"mission calibrate: error: {huge}: not a readable image (its header "
+                                            "claims 60000x60000 px, more than OpenCV decodes)")

@@ -4,6 +4,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import struct
+import zlib
 
 import cv2
 import numpy as np
@@ -109,3 +111,35 @@ def test_non_utf8_calibration_names_the_file(pair, tmp_path, capsys):
     bad.write_bytes(DEFAULT_CALIBRATION.read_bytes() + b"# \xff\n")
     assert _main(["detect", lp, rp, "--calib", str(bad)]) == 2
     assert f"{bad}:" in capsys.readouterr().err
+
+
+def _png_header_only(width: int, height: int) -> bytes:
+    """A PNG of a few bytes whose header claims ``width`` x ``height`` grey pixels."""
+    def chunk(kind: bytes, data: bytes) -> bytes:
+        return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
+    return (b"\x89PNG\r\n\x1a\n" + chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0))
+            + chunk(b"IDAT", zlib.compress(b"\0" * 16)) + chunk(b"IEND", b""))
+
+
+def test_image_claiming_more_pixels_than_opencv_decodes_exits_2_naming_it(pair, tmp_path, capsys):
+    lp, _, _ = pair
+    huge = tmp_path / "huge.png"
+    huge.write_bytes(_png_header_only(60000, 60000))
+    assert len(huge.read_bytes()) < 100
+    assert _main(["detect", lp, str(huge), "--calib", str(DEFAULT_CALIBRATION)]) == 2
+    assert capsys.readouterr().err.strip().splitlines()[-1] == (
+        f"mission detect: error: {huge}: not a readable image (its header claims 60000x60000 px, more than "
+        "OpenCV decodes)")
+
+
+def test_negative_marker_id_is_refused(pair, capsys):
+    lp, rp, _ = pair
+    with pytest.raises(SystemExit) as exit_:
+        _main(["detect", lp, rp, "--calib", str(DEFAULT_CALIBRATION), "--id", "3", "--id", "-1"])
+    assert exit_.value.code == 2
+    assert "argument --id: a marker id is 0 or more, got -1" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        _main(["detect", lp, rp, "--calib", str(DEFAULT_CALIBRATION), "--id", "seven"])
+    assert "argument --id: not a whole number: 'seven'" in capsys.readouterr().err
+    assert _main(["detect", lp, rp, "--calib", str(DEFAULT_CALIBRATION), "--json", "--id", "0", "--id", "7"]) == 0
+    assert [m["id"] for m in json.loads(capsys.readouterr().out)["markers"]] == [7]
