@@ -15,6 +15,7 @@ import hashlib
 import json
 import math
 import os
+import re
 import shlex
 import tempfile
 import time
@@ -25,7 +26,7 @@ from pathlib import Path
 from typing import Any
 
 from aerohumanoid.mission.api import apply_values, compile_text, dump_document, read_document, set_path
-from aerohumanoid.mission.errors import MissionInvalid
+from aerohumanoid.mission.errors import MissionInvalid, one_line, shown
 from aerohumanoid.mission.language import Mission, Step
 from aerohumanoid.mission.sweep_dist import SweepUsageError, Vary, draw
 
@@ -156,6 +157,8 @@ class Sweep:
     text: str = ""
     doc: dict[str, Any] = field(default_factory=dict)
     mission: Mission | None = None
+    notes: list[str] = field(default_factory=list)
+    """What :meth:`open` did to the folder that the user should hear of (a cut-off last line dropped)."""
 
     @classmethod
     def prepare(cls, file: str, varies: Sequence[Vary], runs: int, *, seed: int = 0, out: str | Path = "sweep",
@@ -204,25 +207,56 @@ class Sweep:
                 "vary": [[v.key, v.text] for v in self.varies]}
 
     def open(self) -> list[dict[str, Any]]:
-        """Create the output folder, or check that it holds this same sweep; the rows already done."""
+        """Create the output folder, or check that it holds this same sweep; the rows already done.
+
+        Raises :class:`SweepUsageError`, before anything in the folder is changed, for a folder of
+        another sweep, an unreadable ``sweep.json``, runs without a ``sweep.json``, or a line of
+        ``runs.jsonl`` that is not one of this sweep's runs (``FILE:LINE: ...``). A cut-off last line
+        (what a kill or a power loss in the middle of a write leaves) is dropped from the file, and
+        said in :attr:`notes`: its run counts as not done."""
         if self.out.exists() and not self.out.is_dir():
             raise SweepUsageError(f"-o {self.out}: it is a file, not a folder")
         self.out.mkdir(parents=True, exist_ok=True)
         config = self.out / CONFIG_FILE
+        runs = self.out / RUNS_FILE
         mine = {"file": self.file, **self.fingerprint()}
         if config.exists():
-            try:
-                theirs = json.loads(config.read_text(encoding="utf-8"))
-            except (OSError, json.JSONDecodeError) as e:
-                raise SweepUsageError(f"-o {self.out}: cannot read {CONFIG_FILE}: {e}") from None
-            differ = [k for k in ("mission_sha256", "seed", "vary") if theirs.get(k) != mine[k]]
-            if differ:
-                what = ", ".join("the mission file" if k == "mission_sha256" else k for k in differ)
-                raise SweepUsageError(f"-o {self.out} holds another sweep (it differs in {what}); "
-                                      "give another folder to start a new sweep")
-        else:
-            config.write_text(json.dumps(mine, indent=2) + "\n", encoding="utf-8")
-        return read_rows(self.out)
+            self._check_config(config, mine)
+        elif runs.exists() and (not runs.is_file() or runs.stat().st_size):
+            raise SweepUsageError(f"-o {self.out} holds runs ({RUNS_FILE}) but no {CONFIG_FILE}, so nothing says "
+                                  f"which sweep they are of; give another folder to start a new sweep (or put "
+                                  f"its {CONFIG_FILE} back)")
+        rows, cut = _load_rows(runs, self)
+        if not config.exists():
+            tmp = config.with_name(CONFIG_FILE + ".tmp")
+            tmp.write_text(json.dumps(mine, indent=2) + "\n", encoding="utf-8")
+            os.replace(tmp, config)  # whole or not at all: a kill here leaves no half sweep.json
+        if cut is not None:
+            line, offset, what = cut
+            with open(runs, "r+b") as f:
+                f.truncate(offset)
+                os.fsync(f.fileno())
+            self.notes.append(f"{one_line(str(runs))}:{line}: dropped its cut-off last line, left by an interrupted "
+                              f"write{what}")
+        return rows
+
+    def _check_config(self, config: Path, mine: Mapping[str, Any]) -> None:
+        try:
+            theirs = json.loads(config.read_text(encoding="utf-8"))
+        except OSError as e:
+            raise SweepUsageError(f"{one_line(str(config))}: cannot read: {e.strerror or e}") from None
+        except (ValueError, RecursionError) as e:  # not JSON, not UTF-8, nested past the parser's depth
+            raise SweepUsageError(f"{one_line(str(config))}: not a sweep's {CONFIG_FILE}: "
+                                  f"{one_line(str(e) or type(e).__name__, 200)}") from None
+        keys = ("mission_sha256", "seed", "vary")
+        if not isinstance(theirs, dict) or any(k not in theirs for k in keys):
+            raise SweepUsageError(f"{one_line(str(config))}: not a sweep's {CONFIG_FILE} (a JSON object with "
+                                  f"{', '.join(keys)}); give another folder to start a new sweep")
+        differ = [k for k in keys if theirs.get(k) != mine[k]]
+        if differ:
+            what = ", ".join("the mission file" if k == "mission_sha256" else k for k in differ)
+            raise SweepUsageError(f"-o {self.out} holds another sweep (it differs in {what}); "
+                                  "give another folder to start a new sweep")
 
     def record(self, row: dict[str, Any]) -> None:
         """Keep a finished run: its files under ``failed/run-NNNNN/`` (or ``runs/`` when kept by choice),
@@ -240,8 +274,14 @@ class Sweep:
                            f"--log {shlex.quote(str(folder / 'rerun.csv'))} "
                            f"--report {shlex.quote(str(folder / 'rerun.json'))}")
                 (folder / "command.txt").write_text(command + "\n", encoding="utf-8")
-        with open(self.out / RUNS_FILE, "a", encoding="utf-8") as f:
-            f.write(json.dumps(row, default=_json_default, allow_nan=True) + "\n")
+        row = {"run": row["run"], **row}  # first, as RECORD_START says
+        line = (json.dumps(row, default=_json_default, allow_nan=True) + "\n").encode("ascii")
+        with open(self.out / RUNS_FILE, "a+b") as f:  # appends whatever the position; reads to look
+            if f.seek(0, os.SEEK_END) > 0:
+                f.seek(-1, os.SEEK_END)
+                if f.read(1) != b"\n":  # a last line cut short: never glue this one onto it
+                    line = b"\n" + line
+            f.write(line)
             f.flush()
             os.fsync(f.fileno())
 
@@ -278,25 +318,87 @@ class Sweep:
                                             execute_fn=execute_fn)
         finally:
             info["session_wall"] = time.monotonic() - t0
-            rows = [r for r in read_rows(self.out) if r["run"] < self.runs]
+            rows = [r for r in read_rows(self.out, self) if r["run"] < self.runs]
             info["session_runs"] = len(rows) - len(done & set(range(self.runs)))
             self.summary = write_outputs(self, rows, info)
         return self.summary
 
 
-def read_rows(out: Path) -> list[dict[str, Any]]:
-    """The rows of ``out/runs.jsonl`` (a last line cut short by a crash is ignored), one per run."""
-    path = out / RUNS_FILE
+RECORD_START = b'{"run": '
+"""How every line of ``runs.jsonl`` starts (``json.dumps`` of a row, ``run`` its first key, ASCII only):
+a last line that is a start of this and not JSON is one cut short."""
+
+
+ROW_TYPES: dict[str, tuple[type, ...]] = {
+    "seed": (int,), "values": (dict,), "outcome": (str,), "message": (str,), "failed_step": (str,),
+    "robot_time": (int, float, type(None)), "wall_time": (int, float, type(None)), "metrics": (dict,)}
+"""The types of a row's fields (seed, values and outcome required; a bool is no number)."""
+
+
+def read_rows(out: Path, sweep: Sweep | None = None) -> list[dict[str, Any]]:
+    """The rows of ``out/runs.jsonl``, one per run (the last one written of a run), by run; a cut-off last
+    line is left out. Raises :class:`SweepUsageError` (``FILE:LINE: ...``) for a line that is not a run
+    record (of ``sweep``, when given: its seed is the one the sweep draws for the run)."""
+    return _load_rows(out / RUNS_FILE, sweep)[0]
+
+
+def _load_rows(path: Path, sweep: Sweep | None) -> tuple[list[dict[str, Any]], tuple[int, int, str] | None]:
+    """(the rows, by run; where the cut-off last line is: (line number, byte offset, what to say) or None)."""
+    try:
+        data = path.read_bytes() if path.exists() else b""
+    except OSError as e:
+        raise SweepUsageError(f"{one_line(str(path))}: cannot read: {e.strerror or e}") from None
     rows: dict[int, dict[str, Any]] = {}
-    if path.exists():
-        for line in path.read_text(encoding="utf-8").splitlines():
-            try:
-                row = json.loads(line)
-            except json.JSONDecodeError:
-                continue
-            if isinstance(row, dict) and isinstance(row.get("run"), int):
+    cut: tuple[int, int, str] | None = None
+    lines = data.split(b"\n")
+    offset = 0
+    for n, raw in enumerate(lines, 1):
+        last = n == len(lines)  # after the file's last newline: b"" in a whole file
+        if raw.strip():
+            row, problem, json_ok = _parse_row(raw, sweep)
+            if problem is None:
                 rows[row["run"]] = row
-    return [rows[i] for i in sorted(rows)]
+            elif last and not json_ok and raw.isascii() and (raw.startswith(RECORD_START)
+                                                              or RECORD_START.startswith(raw)):
+                run = re.match(rb'\{"run": (\d+),', raw)
+                cut = (n, offset, f" (run {int(run.group(1))}, which counts as not done)" if run else "")
+            else:
+                raise SweepUsageError(f"{one_line(str(path))}:{n}: not a run record of this sweep: {problem}; remove "
+                                      "or fix the line, or give another folder to start a new sweep")
+        offset += len(raw) + 1
+    return [rows[i] for i in sorted(rows)], cut
+
+
+def _parse_row(raw: bytes, sweep: Sweep | None) -> tuple[dict[str, Any], str | None, bool]:
+    """(the row, None, True), or ({}, why the line is not a run record, whether it is JSON at all)."""
+    try:
+        text = raw.decode("utf-8")
+    except UnicodeDecodeError as e:
+        return {}, f"not UTF-8 text ({e.reason} at byte {e.start + 1})", False
+    try:
+        row = json.loads(text)
+    except json.JSONDecodeError as e:
+        return {}, f"not JSON ({e.msg} at column {e.colno})", False
+    except (ValueError, RecursionError) as e:  # a number too long to convert, nested past the parser's depth
+        return {}, f"not JSON ({type(e).__name__})", False
+    if not isinstance(row, dict):
+        return {}, f"{shown(row)} is not a run record (a JSON object)", True
+    run = row.get("run")
+    if isinstance(run, bool) or not isinstance(run, int) or run < 0:
+        return {}, f"'run' must be a run index (a whole number, 0 or more), got {shown(run)}", True
+    for key, kinds in ROW_TYPES.items():
+        if key not in row:
+            if key in ("seed", "values", "outcome"):
+                return {}, f"run {run} has no '{key}'", True
+        elif isinstance(row[key], bool) or not isinstance(row[key], kinds):
+            return {}, f"run {run}: '{key}' cannot be {shown(row[key])}", True
+    if sweep is not None:
+        keys = sorted(v.key for v in sweep.varies)
+        if sorted(row["values"]) != keys:
+            return {}, f"run {run} has values for {shown(sorted(row['values']))}, this sweep varies {shown(keys)}", True
+        if row["seed"] != draw(sweep.seed, run, [])[0]:
+            return {}, f"run {run} has seed {row['seed']}, not the one this sweep draws for it", True
+    return row, None, True
 
 
 def _short(values: Mapping[str, Any]) -> str:

@@ -94,6 +94,8 @@ def cmd_sweep(args: argparse.Namespace) -> int:
     except OSError as e:
         _err(f"-o {args.output}: {e.strerror or e}")
         return 2
+    for note in sweep.notes:  # a cut-off last line of runs.jsonl dropped: its run is done again
+        print(f"mission: warning: {note}", file=sys.stderr)
     return _run(sweep, args)
 
 
@@ -138,9 +140,11 @@ def _run(sweep: Any, args: argparse.Namespace) -> int:
     except KeyboardInterrupt as e:
         from aerohumanoid.mission.sweep import read_rows
 
-        done = len(read_rows(sweep.out))
-        _err(f"{taken(e)}: {done} of {sweep.runs} runs are done and kept in {sweep.out}; "
-             "rerun the same command to resume")
+        try:
+            done = f"{len(read_rows(sweep.out))} of {sweep.runs} runs are done and"
+        except SweepUsageError:  # runs.jsonl was changed under the sweep
+            done = "the runs finished are"
+        _err(f"{taken(e)}: {done} kept in {sweep.out}; rerun the same command to resume")
         return 1
     except Exception as e:  # Ray could not start or connect, a worker pool could not start, ...
         _err(f"the sweep stopped: {type(e).__name__}: {e}")

@@ -19,8 +19,15 @@ from typing import Any
 
 import numpy as np
 
+from aerohumanoid.mission.errors import shown
+
 _SEGMENT = re.compile(r"([A-Za-z_][A-Za-z0-9_]*)((?:\[\d+\])*)")
 DIST_NAMES = ("uniform", "normal", "choice")
+MAX_DIST_CHARS = 10_000
+"""Characters a DIST may have (a choice of a few hundred vectors fits)."""
+MAX_DIST_DEPTH = 20
+"""Levels a DIST's expression may nest (``choice([[0, -1, 2]])`` has 6): deeper is not a distribution, and
+Python's own parser and ``ast`` functions recurse, so it must be refused before they meet it."""
 
 
 class SweepUsageError(ValueError):
@@ -135,16 +142,35 @@ def _scalar(node: ast.expr) -> Dist:
 
 def parse_dist(text: str) -> Dist | tuple[Dist, ...]:
     """A DIST string → one :class:`Dist`, or a tuple of them for a per-component list."""
+    text = text.strip()
+    if len(text) > MAX_DIST_CHARS:
+        raise SweepUsageError(f"a distribution of {len(text)} characters (at most {MAX_DIST_CHARS})")
     try:
-        tree = ast.parse(text.strip(), mode="eval")
+        tree = ast.parse(text, mode="eval")
     except SyntaxError as e:
-        raise SweepUsageError(f"cannot read {text!r}: {e.msg}") from None
+        raise SweepUsageError(f"cannot read {shown(text)}: {e.msg}") from None
+    except (RecursionError, MemoryError):  # the parser's stack, before any limit of ours can look
+        raise SweepUsageError(f"cannot read {shown(text)}: nested more than {MAX_DIST_DEPTH} levels deep") from None
+    if _depth(tree) > MAX_DIST_DEPTH:
+        raise SweepUsageError(f"cannot read {shown(text)}: nested more than {MAX_DIST_DEPTH} levels deep")
     body = tree.body
     if isinstance(body, (ast.List, ast.Tuple)) and any(isinstance(e, ast.Call) for e in body.elts):
         if not body.elts:
             raise SweepUsageError("an empty list of distributions")
         return tuple(_scalar(e) for e in body.elts)
     return _scalar(body)
+
+
+def _depth(tree: ast.AST) -> int:
+    """How many levels ``tree`` nests (without recursing: it may be deeper than Python's stack)."""
+    deepest, stack = 0, [(tree, 1)]
+    while stack:
+        node, depth = stack.pop()
+        deepest = max(deepest, depth)
+        if deepest > MAX_DIST_DEPTH:
+            break
+        stack.extend((child, depth + 1) for child in ast.iter_child_nodes(node))
+    return deepest
 
 
 def parse_vary(text: str) -> Vary:

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import os
+import re
+import shutil
 import signal
 import subprocess
 import sys
@@ -71,9 +73,12 @@ def test_dists_parse_and_draw_reproducibly():
     ("params.cruise=choice([])", "at least one value"),
     ("params.cruise=__import__('os').system('true')", "unknown distribution"),
     ("params..cruise=uniform(0, 1)", "bad key"),
+    ("params.cruise=" + "-" * 3000 + "1", "nested more than 20 levels deep"),  # was a RecursionError
+    ("params.cruise=1" + " + 1" * 600, "nested more than 20 levels deep"),  # ast.unparse's RecursionError
+    ("params.cruise=" + "-" * 100_000 + "1", "a distribution of 100001 characters (at most 10000)"),  # MemoryError
 ])
 def test_bad_vary_syntax_is_refused(text, why):
-    with pytest.raises(SweepUsageError, match=why.replace("(", r"\(")):
+    with pytest.raises(SweepUsageError, match=re.escape(why)):
         parse_vary(text)
 
 
@@ -85,6 +90,7 @@ def test_bad_vary_syntax_is_refused(text, why):
     ("wrld.x=uniform(0, 1)", "unknown top-level key 'wrld'; did you mean 'world'?"),
     ("steps[5].wait.seconds=uniform(0, 1)", "no such list item"),
     ("params.s=uniform(1, 1 +)", "cannot read"),
+    ("params.s=" + "-" * 3000 + "1", "nested more than 20 levels deep"),
 ])
 def test_bad_or_unknown_keys_exit_2_before_anything_runs(tmp_path, capsys, vary, why):
     out = tmp_path / "out"
@@ -213,6 +219,125 @@ def test_a_folder_of_another_sweep_is_refused(tmp_path, capsys):
     capsys.readouterr()
     assert main(["sweep", file, "--runs", "1", "-o", out, "--seed", "3"]) == 2
     assert "holds another sweep (it differs in seed)" in capsys.readouterr().err
+
+
+# ---- a damaged output folder ------------------------------------------------------------------------
+
+VARY = "params.s=uniform(0.1, 0.2)"
+
+
+@pytest.fixture(scope="module")
+def done3(tmp_path_factory: pytest.TempPathFactory) -> tuple[str, Path]:
+    """(mission file, folder) of a finished 3-run sweep, for tests to copy and damage."""
+    root = tmp_path_factory.mktemp("done3")
+    file = write(root, WAIT)
+    assert main(["sweep", file, "--runs", "3", "--workers", "1", "--vary", VARY, "-o", str(root / "o")]) == 0
+    return file, root / "o"
+
+
+def resume(file: str, out: Path, runs: int = 4) -> int:
+    return main(["sweep", file, "--runs", str(runs), "--workers", "1", "--vary", VARY, "-o", str(out)])
+
+
+def snapshot(folder: Path) -> dict[str, bytes]:
+    return {str(p.relative_to(folder)): p.read_bytes() for p in sorted(folder.rglob("*")) if p.is_file()}
+
+
+def test_a_cut_off_last_line_is_dropped_and_its_run_done_once(tmp_path, capsys, done3):
+    """What kill -9 or a power loss in the middle of an append leaves: the last line cut short. It is
+    dropped (one line says so), its run is run again, once, and every run is in the results once; it
+    used to be kept, the rerun's line glued onto it, and that run lost from the results."""
+    file, base = done3
+    out = shutil.copytree(base, tmp_path / "o")
+    runs = out / "runs.jsonl"
+    os.truncate(runs, runs.stat().st_size - 30)
+    assert resume(file, out) == 0
+    err = capsys.readouterr().err
+    assert f"mission: warning: {runs}:3: dropped its cut-off last line, left by an interrupted write (run 2, " \
+           "which counts as not done)" in err and "resuming: 2 of 4 runs already done" in err, err
+    lines = runs.read_text().splitlines()
+    assert [json.loads(line)["run"] for line in lines] == [0, 1, 2, 3]
+    keep = ("run", "seed", "values", "outcome", "robot_time")
+    rows = [{k: r[k] for k in keep} for r in read_rows(out)]
+    assert rows[:3] == [{k: r[k] for k in keep} for r in read_rows(base)] and [r["run"] for r in rows] == [0, 1, 2, 3]
+    table = (out / "results.csv").read_text().splitlines()
+    assert [line.split(",")[0] for line in table] == ["run", "0", "1", "2", "3"]
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["done"] == 4 and summary["outcomes"] == {"succeeded": 4}
+    assert resume(file, out) == 0
+    assert "resuming: 4 of 4 runs already done" in capsys.readouterr().err
+    assert runs.read_text().splitlines() == lines, "nothing is run again"
+
+
+def test_a_run_is_appended_on_a_line_of_its_own(tmp_path, done3):
+    """A last line that lost only its newline is a whole run, kept; the next run goes on a fresh line
+    instead of being glued onto it (and lost)."""
+    file, base = done3
+    out = shutil.copytree(base, tmp_path / "o")
+    runs = out / "runs.jsonl"
+    runs.write_bytes(runs.read_bytes().rstrip(b"\n"))
+    assert resume(file, out) == 0
+    assert [json.loads(line)["run"] for line in runs.read_text().splitlines()] == [0, 1, 2, 3]
+    assert [r["run"] for r in read_rows(out)] == [0, 1, 2, 3]
+
+
+def other_seed(base: Path) -> bytes:
+    row = json.loads((base / "runs.jsonl").read_text().splitlines()[0])
+    return json.dumps({**row, "run": 1, "seed": row["seed"] + 1}).encode() + b"\n"
+
+
+@pytest.mark.parametrize("line,why", [
+    (b'{"run": -1}\n', "'run' must be a run index (a whole number, 0 or more), got -1"),
+    (b"\xff\xfe\n", "not UTF-8 text"),
+    (b"\xff\xfe", "not UTF-8 text"),  # a last line without its newline, but no record's start: not cut off
+    (b"hello\n", "not JSON"),
+    (b"[]\n", "[] is not a run record"),
+    (b'{"run": 7}', "run 7 has no 'seed'"),  # whole JSON, so not cut off, though its newline is missing
+    (b'{"run": 1, "seed": 1, "values": {"params.s": 0.1}, "outcome": "succeeded", "metrics": []}\n',
+     "run 1: 'metrics' cannot be []"),
+    (b'{"run": 1, "seed": 1, "values": {}, "outcome": "succeeded"}\n', "run 1 has values for [], this sweep "
+     "varies ['params.s']"),
+    (other_seed, "not the one this sweep draws for it"),
+    ((b'{"run": 1, "se\n', 2), "not JSON"),  # a cut-off line, but not the last one
+])
+def test_a_line_that_is_no_run_of_the_sweep_is_refused_and_nothing_changes(tmp_path, capsys, done3, line, why):
+    file, base = done3
+    out = shutil.copytree(base, tmp_path / "o")
+    runs = out / "runs.jsonl"
+    at = 4
+    if callable(line):
+        line = line(base)
+    if isinstance(line, tuple):
+        line, at = line
+    lines = runs.read_bytes().splitlines(keepends=True)
+    runs.write_bytes(b"".join([*lines[:at - 1], line, *lines[at - 1:]]))
+    before = snapshot(out)
+    assert resume(file, out) == 2
+    err = capsys.readouterr().err
+    assert f"mission: error: {runs}:{at}: not a run record of this sweep: " in err and why in err, err
+    assert "Traceback" not in err and "internal error" not in err and len(err.splitlines()) == 1, err
+    assert snapshot(out) == before
+
+
+@pytest.mark.parametrize("content,why", [
+    (b"[]", "sweep.json: not a sweep's sweep.json (a JSON object with mission_sha256, seed, vary)"),
+    (b'{"seed": 0', "sweep.json: not a sweep's sweep.json: "),
+    (b"\xff", "sweep.json: not a sweep's sweep.json: "),
+    (None, "holds runs (runs.jsonl) but no sweep.json"),
+])
+def test_a_bad_or_missing_sweep_json_is_refused_and_nothing_changes(tmp_path, capsys, done3, content, why):
+    file, base = done3
+    out = shutil.copytree(base, tmp_path / "o")
+    if content is None:
+        (out / "sweep.json").unlink()
+    else:
+        (out / "sweep.json").write_bytes(content)
+    before = snapshot(out)
+    assert resume(file, out) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("mission: error: ") and why in err and len(err.splitlines()) == 1, err
+    assert "Traceback" not in err and "internal error" not in err, err
+    assert snapshot(out) == before
 
 
 RESUME_RUNS = 8
