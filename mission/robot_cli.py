@@ -116,7 +116,14 @@ def cmd_stop(args: argparse.Namespace) -> int:
     from aerohumanoid.robot.flight_link import FlightLink
     from aerohumanoid.robot.wire import mavlink
 
-    link = FlightLink(cfg.flight_unit)
+    try:
+        link = FlightLink(cfg.flight_unit)
+    except ImportError as e:
+        _err(f"the flight unit's link needs the robot's device libraries ({e}); pip install -e '.[robot]'")
+        return 1
+    except (OSError, ValueError, OverflowError) as e:  # a name that does not resolve, a port out of range
+        _err(f"cannot reach the flight unit at {cfg.flight_unit.link}: {e}")
+        return 1
     try:
         if not link.wait_heartbeat(cfg.flight_unit.heartbeat_timeout):
             _err(f"no HEARTBEAT from the flight unit at {cfg.flight_unit.link}")
@@ -162,7 +169,11 @@ def robot_backend(file: str, mission: Any) -> Any:
         for p in e.problems:
             print(f"  - {p}", file=sys.stderr)
         return 2
-    except (OSError, ValueError) as e:
+    except ImportError as e:  # pyserial for a serial link, say
+        signal.signal(signal.SIGTERM, previous)
+        _err(f"the robot needs its device libraries ({e}); pip install -e '.[robot]'")
+        return 1
+    except (OSError, ValueError, OverflowError) as e:
         signal.signal(signal.SIGTERM, previous)
         _err(f"cannot reach the robot: {e}")
         return 1

@@ -32,3 +32,22 @@ def test_a_mission_the_robot_file_does_not_allow_is_refused_at_its_steps_before_
     assert err[2].startswith(f"{mission}:5:5: error: transform: a takeoff to 2 m is outside the geofence")
     assert err[3].startswith(f"{mission}:6:5: error: fly: [3.0, 0.0, 1.0] is outside the geofence")
     assert len(err) == 4  # the flight inside the fence and the landing are fine
+
+
+def test_a_link_that_cannot_be_opened_is_one_line_and_exit_1_in_run_and_stop(tmp_path, capsys):
+    """A serial link without pyserial, or to no device; a host that does not resolve: not reachable,
+    said in one line (it was an internal error)."""
+    mission = tmp_path / "m.yaml"
+    mission.write_text("mission: q\nsteps:\n  - wait: {seconds: 0.1}\n")
+    for link in ("/dev/nonexistent", "udpin:999.1.1.1:1"):
+        robot = tmp_path / "robot.yaml"
+        robot.write_text(GOOD.replace('"udpout:127.0.0.1:14550"', f'"{link}"').replace(
+            "{l_knee: {id: 7, direction: -1}}", "{}"))
+        runs = (["stop", "--robot", str(robot)],
+                ["run", str(mission), "--robot", str(robot), "--log", str(tmp_path / "l.csv"),
+                 "--report", str(tmp_path / "r.json")])
+        for argv in runs:
+            assert main(argv) == 1, (link, argv[0])
+            err = capsys.readouterr().err
+            assert "internal error" not in err and "Traceback" not in err, err
+            assert "device libraries" in err or "cannot reach" in err, err
