@@ -100,7 +100,6 @@ def cmd_sweep(args: argparse.Namespace) -> int:
 
 
 def _run(sweep: Any, args: argparse.Namespace) -> int:
-    from rich.console import Console
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -110,6 +109,7 @@ def _run(sweep: Any, args: argparse.Namespace) -> int:
         TimeRemainingColumn,
     )
 
+    from aerohumanoid.mission.console import RunConsole as Console
     from aerohumanoid.mission.signals import stop_signals, taken
 
     console = Console(stderr=True, highlight=False, soft_wrap=True, emoji=False)

@@ -109,9 +109,9 @@ def _outputs_problem(args: argparse.Namespace, files: Sequence[Any], todo: Seque
 
 
 def cmd_test(args: argparse.Namespace) -> int:
-    from rich.console import Console
     from rich.markup import escape
 
+    from aerohumanoid.mission.console import RunConsole as Console
     from aerohumanoid.mission.scenarios import load_scenarios
 
     files, bad = [], False

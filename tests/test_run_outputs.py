@@ -114,3 +114,20 @@ def test_a_console_nobody_can_read_silences_the_console_not_the_run(tmp_path, mi
     report = json.loads((tmp_path / "report.json").read_text())
     assert report["outcome"] == "succeeded" and report["robot_time"] == pytest.approx(1.0, abs=0.05)
     assert len((tmp_path / "log.csv").read_text().splitlines()) > 90
+
+
+def test_mission_test_with_nobody_reading_still_runs_its_scenarios_and_writes_junit(tmp_path, mission):
+    import os
+    import subprocess
+    import sys
+
+    scen = tmp_path / "m.test.yaml"
+    scen.write_text("mission: m.yaml\nscenarios:\n  - name: a\n    faults: []\n    expect: {outcome: succeeded}\n")
+    read, write = os.pipe()
+    os.close(read)
+    try:
+        rc = subprocess.run([sys.executable, "-m", "aerohumanoid.mission.entry", "test", str(scen), "--junit",
+                             str(tmp_path / "j.xml")], stdout=write, stderr=subprocess.PIPE, timeout=120).returncode
+    finally:
+        os.close(write)
+    assert rc == 0 and 'failures="0"' in (tmp_path / "j.xml").read_text()
