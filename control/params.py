@@ -106,7 +106,8 @@ class ClutchParams(FrozenModel):
 
 
 class ControlParams(FrozenModel):
-    rate: float = Field(gt=0)
+    rate: float = Field(ge=50.0, le=500.0, description="Hz, the control loop (the gains are the paper's, at "
+                        "100 Hz; a tick of 1/rate s must stay within what they hold)")
     alpha_stable: float = Field(gt=0, lt=1)
     beta_stable: float = Field(gt=0, lt=1)
 

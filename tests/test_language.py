@@ -520,3 +520,10 @@ def test_a_walk_or_a_retry_too_large_to_end_is_refused_at_its_place():
     assert [(e.line, e.col) for e in errs] == [(3, 22), (4, 12)]
     assert "less than or equal to 20" in errs[0].message and "from 0 to 100" in errs[1].message
     load_mission("ok.yaml", text="mission: w\nsteps:\n  - walk: {distance: -20}\n    retry: 100\n")
+
+
+def test_a_control_rate_the_controller_cannot_hold_is_refused():
+    """rate 1e6: a 0.1 s wait took 33 s of wall time; rate 0.001: one tick of 1000 s."""
+    for rate in ("1e6", "0.001"):
+        (err,) = text_errors(f"mission: r\nrobot: {{control: {{rate: {rate}}}}}\nsteps:\n  - wait: {{seconds: 0.1}}\n")
+        assert "'control.rate'" in err.message and err.line == 2

@@ -16,7 +16,7 @@ def test_a_mission_the_robot_file_does_not_allow_is_refused_at_its_steps_before_
     robot.write_text(GOOD.replace('joints: {l_knee: {id: 7, direction: -1}}', "joints: {}")
                      + "safety: {geofence: {min: [-2, -2, 0], max: [2, 2, 1.5]}}\n")
     mission = tmp_path / "m.yaml"
-    mission.write_text("mission: far\nrobot: {payload_mass: 0.05, control: {rate: 25}}\nsteps:\n"
+    mission.write_text("mission: far\nrobot: {payload_mass: 0.05, control: {rate: 200}}\nsteps:\n"
                        "  - pick: {object: crate}\n"
                        "  - transform: {to: air, height: 2.0}\n"
                        "  - fly: {to: [3.0, 0.0, 1.0]}\n"
