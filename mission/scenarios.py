@@ -367,8 +367,8 @@ def run_scenario(sf: ScenarioFile, scenario: Scenario, *, log_dir: Path | None =
     """Run one scenario (headless) and judge it; ``keep_rows``: keep every tick's row in the result."""
     from rich.console import Console
 
+    from aerohumanoid.mission.api import mission_camera
     from aerohumanoid.mission.runner import Runner
-    from aerohumanoid.perception import load_calibration
     from aerohumanoid.worlds import create
     from aerohumanoid.worlds.faults import FaultError
 
@@ -379,7 +379,9 @@ def run_scenario(sf: ScenarioFile, scenario: Scenario, *, log_dir: Path | None =
     wall0 = time.monotonic()
     backend = None
     try:
-        backend = create(m.world, m.world_params, m.robot, scenario.seed, camera=load_calibration())
+        # the world `mission run` builds: a camera only for a mission that looks (then a blackout on one
+        # that never looks is an error, docs/testing.md)
+        backend = create(m.world, m.world_params, m.robot, scenario.seed, camera=mission_camera(m))
         backend.faults.install(scenario.faults)
         rec = _Recorder(keep_rows)
         logs = {} if log_dir is None else output_paths(sf, scenario, log_dir)

@@ -254,3 +254,18 @@ def test_junit_that_fails_after_the_run_is_one_line_not_a_traceback(tmp_path, ca
     assert main(["test", str(_tiny(tmp_path)), "--junit", str(tmp_path / "j.xml")]) == 1
     last = capsys.readouterr().err.strip().splitlines()[-1]
     assert last == f"mission: error: cannot write --junit {tmp_path / 'j.xml'}: No space left on device"
+
+
+def test_a_blackout_on_a_mission_that_never_looks_is_an_error_before_the_robot_moves(tmp_path):
+    """The scenario's world is the one `mission run` builds: a camera only for a mission that looks.
+    With a camera always there, a blackout on the tiny wait mission passed without meaning anything."""
+    from aerohumanoid.mission.scenarios import run_scenario
+
+    (tmp_path / "q.yaml").write_text(TINY)
+    f = tmp_path / "b.test.yaml"
+    f.write_text("mission: q.yaml\nscenarios:\n  - name: dark\n    faults: [{kind: camera_blackout, at: 0}]\n"
+                 "    expect: {outcome: succeeded}\n")
+    sf = load_scenarios(f)
+    res = run_scenario(sf, sf.scenarios[0])
+    assert res.outcome == "error" and res.error is not None and "cannot act on this world" in res.error, res.error
+    assert res.robot_time == 0.0
