@@ -6,16 +6,91 @@ a ``FILE:LINE:COL: error: ...`` line (:class:`~aerohumanoid.mission.errors.Missi
 
 from __future__ import annotations
 
+import math
 import re
+from collections.abc import Mapping
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator, model_validator
+from pydantic import (
+    AfterValidator,
+    BaseModel,
+    BeforeValidator,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
 
 from aerohumanoid.mission.errors import MissionError, MissionInvalid
 from aerohumanoid.mission.yamlnodes import Node, load_nodes, plain
+from aerohumanoid.robot.rcb4_bus import (
+    GRAMS_FORCE,
+    SENSOR_ID_MAX,
+    SENSOR_ID_MIN,
+    SERVO_ID_MAX,
+    SERVO_RANGE_DEG,
+    ForceSource,
+)
 
-Vec3 = tuple[float, float, float]
+Float = Annotated[float, Field(strict=True)]
+"""A number: YAML's text (``"0.5"``) or ``true`` is refused; a whole number is a float too."""
+Int = Annotated[int, Field(strict=True)]
+"""A whole number: ``30.0``, ``"30"`` and ``true`` are refused."""
+Vec3 = tuple[Float, Float, Float]
+
+MOCAP_AGE_MAX = 0.1
+"""s: the flight unit's own limit on the mocap pose's age (it arms only with a younger one, and its
+estimate runs on the IMU alone past it: worlds/sitl/firmware.py's MOCAP_STALE, docs/robot.md)."""
+CAMERA_LAG_MAX = 6.0
+"""s, camera.max_age + camera.latency: the oldest moment a pair may show must stay well inside the
+backend's 8 s of kept states that pose it (robot/backend.py's HISTORY), 2 s to spare."""
+CONTROL_TICK = 0.01
+"""s, the 100 Hz control tick of runner and unit."""
+LINK_HOLD_MIN = 0.05
+"""s: a shorter safety.link_hold would hold the unit at a few late ticks (5 ticks)."""
+LAND_SPEED_MAX = 1.5
+"""m/s, the fastest descent safety.land_speed may ask of the unit's own landing."""
+OBJECT_SIZE_MAX = 2.0
+"""m, an object's largest extent along any axis."""
+OBJECT_MASS_MAX = 2.0
+"""kg, the heaviest object: a payload of this 3 kg robot."""
+
+
+def _whole(v: Any) -> Any:
+    """Before a Literal of ints (which takes ``true`` and ``1.0`` for 1): only a whole number passes."""
+    if type(v) is not int:
+        raise ValueError(f"must be a whole number, got {v!r}")
+    return v
+
+
+def _source(v: Any) -> Any:
+    """A camera source is text or a device index, never ``true`` or a float."""
+    if type(v) not in (str, int):
+        raise ValueError(f"must be a device index, /dev/videoN or a stream URL, got {v!r}")
+    return v
+
+
+def _extent(v: float) -> float:
+    if v > OBJECT_SIZE_MAX:
+        raise ValueError(f"{v:g} m is over {OBJECT_SIZE_MAX:g} m (extents are in metres)")
+    return v
+
+
+CameraSource = Annotated[str | int, BeforeValidator(_source)]
+Extent = Annotated[float, Field(strict=True, gt=0), AfterValidator(_extent)]
+"""m, one extent of a tracked object: over 0, at most OBJECT_SIZE_MAX."""
+
+
+class _Problems(ValueError):
+    """Problems a model's check found, each at a key below the model (``keys``, relative to it):
+    :func:`load_robot_file` puts each at its own place in the file."""
+
+    def __init__(self, items: list[tuple[tuple[str | int, ...], str]]) -> None:
+        super().__init__("; ".join(f"{'.'.join(map(str, k))}: {m}" if k else m for k, m in items))
+        self.items = items
 
 
 class _Strict(BaseModel):
@@ -26,11 +101,11 @@ class FlightUnitLink(_Strict):
     """The M5Stack flight unit's MAVLink 2 link."""
 
     link: str = Field(description="pymavlink address: udpout:HOST:PORT, udpin:HOST:PORT or a serial device")
-    baud: int = Field(921600, gt=0, description="serial only")
-    system_id: int = Field(1, ge=1, le=255, description="the flight unit's MAVLink system id")
-    runner_system_id: int = Field(245, ge=1, le=255, description="the runner's id; the only one obeyed")
+    baud: Int = Field(921600, gt=0, description="serial only")
+    system_id: Int = Field(1, ge=1, le=255, description="the flight unit's MAVLink system id")
+    runner_system_id: Int = Field(245, ge=1, le=255, description="the runner's id; the only one obeyed")
     signing_key: str | None = Field(None, description="64 hex digits: MAVLink 2 signing on (None: off)")
-    heartbeat_timeout: float = Field(3.0, gt=0, description="s, pre-flight wait for the first HEARTBEAT")
+    heartbeat_timeout: Float = Field(3.0, gt=0, description="s, pre-flight wait for the first HEARTBEAT")
 
     @field_validator("signing_key")
     @classmethod
@@ -39,6 +114,14 @@ class FlightUnitLink(_Strict):
             raise ValueError("signing_key must be 64 hex digits (32 bytes)")
         return v
 
+    @model_validator(mode="after")
+    def _two_ids(self) -> FlightUnitLink:
+        if self.system_id == self.runner_system_id:  # the unit would take its own messages for the runner's
+            key = "runner_system_id" if "runner_system_id" in self.model_fields_set else "system_id"
+            raise _Problems([((key,), f"system {self.system_id} is both the flight unit and the runner: "
+                                      "runner_system_id must differ from system_id")])
+        return self
+
     def key_bytes(self) -> bytes | None:
         return bytes.fromhex(self.signing_key) if self.signing_key else None
 
@@ -46,9 +129,40 @@ class FlightUnitLink(_Strict):
 class JointMap(_Strict):
     """One KRS servo: its ICS id, direction and zero offset (joint = direction × servo + offset)."""
 
-    id: int = Field(ge=0, le=35)
-    direction: Literal[1, -1] = 1
-    offset: float = Field(0.0, description="rad")
+    id: Int = Field(ge=0, le=SERVO_ID_MAX)
+    direction: Annotated[Literal[1, -1], BeforeValidator(_whole)] = 1
+    offset: Float = Field(0.0, description="rad, |offset| ≤ π")
+
+    @field_validator("offset")
+    @classmethod
+    def _rad(cls, v: float) -> float:
+        if abs(v) > math.pi:
+            raise ValueError(f"{v:g} rad is beyond ±π: an offset is in radians, not degrees")
+        return v
+
+
+class GripperServo(_Strict):
+    """A gripper's own servo (rcb4): its ICS id and its open and closed positions (rad, servo angle)."""
+
+    id: Int = Field(ge=0, le=SERVO_ID_MAX)
+    open: Float = Field(description="rad, rcb4 servo angle")
+    closed: Float = Field(description="rad, rcb4 servo angle")
+
+    @field_validator("open", "closed")
+    @classmethod
+    def _reach(cls, v: float) -> float:
+        if abs(math.degrees(v)) > SERVO_RANGE_DEG:
+            raise ValueError(f"{v:g} rad is beyond the servo's ±{SERVO_RANGE_DEG:g}° "
+                             f"(±{math.radians(SERVO_RANGE_DEG):.3f} rad): positions are in radians, not degrees")
+        return v
+
+
+class FootSensor(_Strict):
+    """A heel's force sensor board (rcb4): its id as the board lists it and which value is the force."""
+
+    id: Int = Field(ge=SENSOR_ID_MIN, le=SENSOR_ID_MAX, description="joint-base sensor id")
+    source: ForceSource = Field("wrench", description="wrench: calibrated Fz (gram-force); force: 4 channels' sum")
+    scale: Float = Field(GRAMS_FORCE, gt=0, description="N per unit of source")
 
 
 class Servos(_Strict):
@@ -56,37 +170,71 @@ class Servos(_Strict):
 
     driver: Literal["rcb4", "sitl"] = "rcb4"
     port: str = Field(description="serial device (rcb4) or tcp://HOST:PORT (sitl)")
-    baud: int = Field(1250000, gt=0)
+    baud: Int = Field(1250000, gt=0)
     joints: dict[str, JointMap] = Field(default_factory=dict, description="joint name → servo")
     grippers: tuple[str, ...] = Field(("l_finger", "r_finger"),
                                       description="finger joints whose stall says an object is held")
-    gripper_servos: dict[str, dict[str, float]] = Field(
-        default_factory=dict, description="rcb4: gripper name → {id, open, closed} (robot/rcb4_bus.py)")
-    foot_sensors: tuple[dict[str, Any], dict[str, Any]] | None = Field(
-        None, description="rcb4: (left, right) force sensors {id, source, scale} (robot/rcb4_bus.py)")
+    gripper_servos: dict[str, GripperServo] = Field(
+        default_factory=dict, description="rcb4: gripper name (of grippers) → {id, open, closed} (robot/rcb4_bus.py)")
+    foot_sensors: tuple[FootSensor, FootSensor] | None = Field(
+        None, description="rcb4: (left, right) heel force sensors {id, source, scale} (robot/rcb4_bus.py)")
     at_end: Literal["hold", "free"] = Field(
         "hold", description="servos after the run, once the unit is disarmed on the ground: hold (a standing "
         "robot stays standing) or free (torque off: it folds where it stands)")
+
+    @model_validator(mode="after")
+    def _rcb4_parts(self) -> Servos:
+        out: list[tuple[tuple[str | int, ...], str]] = []
+        if self.driver == "rcb4" and self.foot_sensors is None:  # the backend reads them every tick
+            key = "foot_sensors" if "foot_sensors" in self.model_fields_set else "driver"
+            out.append(((key,), "driver rcb4 needs the two heel sensors: foot_sensors [left, right] of "
+                                "{id, source, scale}"))
+        if self.foot_sensors is not None and self.foot_sensors[0].id == self.foot_sensors[1].id:
+            out.append((("foot_sensors", 1, "id"), f"sensor {self.foot_sensors[1].id} is the left heel's already"))
+        for name in self.gripper_servos:
+            if name not in self.grippers:
+                out.append((("gripper_servos", name), f"no such gripper in servos.grippers "
+                                                      f"({', '.join(self.grippers) or 'none'})"))
+        if out:
+            raise _Problems(out)
+        return self
 
 
 class Camera(_Strict):
     """The head stereo camera, opened with cv2.VideoCapture."""
 
-    source: str | int = Field(description="device index, /dev/videoN or a stream URL")
+    source: CameraSource = Field(description="device index, /dev/videoN or a stream URL")
     layout: Literal["side_by_side", "two_devices"] = "side_by_side"
-    right: str | int | None = Field(None, description="the right camera's source (two_devices)")
+    right: CameraSource | None = Field(None, description="the right camera's source (two_devices)")
     calibration: str | None = Field(None, description="stereo calibration file (docs/calibration.md)")
-    max_age: float = Field(0.5, gt=0, description="s, an older newest pair fails the look (a stale camera)")
-    latency: float = Field(0.0, ge=0, le=1.0, description="s from exposure to the pair's arrival: a pair is "
+    max_age: Float = Field(0.5, gt=0, description="s, an older newest pair fails the look (a stale camera)")
+    latency: Float = Field(0.0, ge=0, le=1.0, description="s from exposure to the pair's arrival: a pair is "
                            "posed by the robot's state that long before it arrived")
+
+    @model_validator(mode="after")
+    def _posable(self) -> Camera:
+        if self.max_age + self.latency > CAMERA_LAG_MAX:
+            key = "max_age" if "max_age" in self.model_fields_set else "latency"
+            raise _Problems([((key,), f"max_age + latency is {self.max_age + self.latency:g} s, over "
+                                      f"{CAMERA_LAG_MAX:g} s: a pair that old could not be posed by the state it was "
+                                      "taken in (the backend keeps 8 s); both are in seconds")])
+        return self
 
 
 class MocapObject(_Strict):
     """An object tracked by motion capture, as behaviours see it (``ctx.world_objects``)."""
 
     body: str = Field(description="its rigid-body name in the motion-capture system")
-    size: Vec3 = Field(description="m, full extents along the object's x, y, z")
-    mass: float = Field(gt=0, description="kg")
+    size: tuple[Extent, Extent, Extent] = Field(description="m, full extents along the object's x, y, z")
+    mass: Float = Field(gt=0, description="kg")
+
+    @field_validator("mass")
+    @classmethod
+    def _payload(cls, v: float) -> float:
+        if v > OBJECT_MASS_MAX:
+            raise ValueError(f"{v:g} kg is over {OBJECT_MASS_MAX:g} kg, more than this robot could carry "
+                             "(kilograms, not grams)")
+        return v
 
 
 class Mocap(_Strict):
@@ -97,7 +245,28 @@ class Mocap(_Strict):
     hostname: str = Field(description="the mocap server (motioncapture) or tcp://HOST:PORT (sitl)")
     robot_body: str = Field(description="the robot's rigid-body name")
     objects: dict[str, MocapObject] = Field(default_factory=dict, description="object name → rigid body")
-    max_age: float = Field(0.1, gt=0, description="s, a pose older than this is not tracked")
+    max_age: Float = Field(0.1, gt=0, description="s, a pose older than this is not tracked")
+
+    @field_validator("max_age")
+    @classmethod
+    def _unit_limit(cls, v: float) -> float:
+        if v > MOCAP_AGE_MAX:
+            raise ValueError(f"{v:g} s is over the flight unit's own {MOCAP_AGE_MAX:g} s limit on a pose's age "
+                             "(seconds, not milliseconds)")
+        return v
+
+    @model_validator(mode="after")
+    def _bodies(self) -> Mocap:
+        owner = {self.robot_body: "the robot's (mocap.robot_body)"}
+        out: list[tuple[tuple[str | int, ...], str]] = []
+        for name, obj in self.objects.items():  # one body's pose would be given to both
+            if obj.body in owner:
+                out.append((("objects", name, "body"), f"rigid body '{obj.body}' is {owner[obj.body]} already"))
+            else:
+                owner[obj.body] = f"{name}'s"
+        if out:
+            raise _Problems(out)
+        return self
 
 
 class Geofence(_Strict):
@@ -115,11 +284,26 @@ class Geofence(_Strict):
 class Safety(_Strict):
     """The limits the runner checks and the flight unit enforces (docs/robot.md, "Failsafes")."""
 
-    battery_min: float = Field(20.0, gt=0, description="V, no arming below")
+    battery_min: Float = Field(20.0, gt=0, description="V, no arming below")
     geofence: Geofence = Geofence()
-    link_hold: float = Field(0.5, gt=0, description="s without a setpoint before the unit holds position")
-    link_land: float = Field(3.0, gt=0, description="s without a setpoint before it lands and disarms")
-    land_speed: float = Field(0.7, gt=0, description="m/s, descent of the flight unit's own landing")
+    link_hold: Float = Field(0.5, gt=0, description="s without a setpoint before the unit holds position")
+    link_land: Float = Field(3.0, gt=0, description="s without a setpoint before it lands and disarms")
+    land_speed: Float = Field(0.7, gt=0, description="m/s, descent of the flight unit's own landing")
+
+    @field_validator("link_hold")
+    @classmethod
+    def _ticks(cls, v: float) -> float:
+        if v < LINK_HOLD_MIN:
+            raise ValueError(f"{v:g} s is under {LINK_HOLD_MIN:g} s: the unit would hold at a few late "
+                             f"{CONTROL_TICK * 1000:g} ms ticks (seconds, not milliseconds)")
+        return v
+
+    @field_validator("land_speed")
+    @classmethod
+    def _gentle(cls, v: float) -> float:
+        if v > LAND_SPEED_MAX:
+            raise ValueError(f"{v:g} m/s is over {LAND_SPEED_MAX:g} m/s (metres per second, not cm/s)")
+        return v
 
     @model_validator(mode="after")
     def _order(self) -> Safety:
@@ -150,42 +334,48 @@ SERVO_GROUPS = ("neck", "arm", "leg", "gripper")
 """The model's link groups whose joints are driven by a servo of the robot file's map."""
 
 
-def servo_joints(params: Any) -> list[str]:
-    """The joints of ``params``'s model (a ``RobotParams``) that need a servo in ``servos.joints``."""
+def servo_joints(params: Any) -> dict[str, str]:
+    """The joints of ``params``'s model (a ``RobotParams``) that need a servo in ``servos.joints``, in
+    the model's order, each with its link group (one of :data:`SERVO_GROUPS`; ``gripper``: a finger)."""
     from aerohumanoid.control.model import build_model
 
-    return [lk.name for lk in build_model(params).links[1:] if lk.group in SERVO_GROUPS]
+    return {lk.name: lk.group for lk in build_model(params).links[1:] if lk.group in SERVO_GROUPS}
 
 
-def servo_map_errors(cfg: RobotFile, joints: list[str]) -> list[MissionError]:
+def servo_map_errors(cfg: RobotFile, joints: Mapping[str, str]) -> list[MissionError]:
     """The servo map's mistakes, each at its place in the file: a joint name the model (``joints``:
     :func:`servo_joints`) does not have, which a typo makes (the real joint is then unmapped, and
-    this entry would be ignored), and a servo id given to two joints (both would drive one servo)."""
+    this entry would be ignored); a servo id given to two joints, or to a gripper's servo and a joint
+    or another gripper (both would drive one servo); a name in ``servos.grippers`` that is no finger
+    of the model (a typo: the held-object check would watch one finger, or none)."""
     root = cfg._root
-    node = None if root is None else root.get("servos")
-    node = None if node is None else node.get("joints")
 
-    def at(*keys: str) -> tuple[int, int]:
-        n = node
-        pos = (0, 0) if n is None else (n.line, n.col)
-        for key in keys:
-            if n is None or n.kind != "map":
-                break
-            pos, n = n.key_pos(key), n.get(key)
-        return pos
+    def error(message: str, *keys: str | int) -> MissionError:
+        line, col = (1, 1) if root is None else _locate(root, ("servos", *keys))
+        return MissionError(message, cfg.file, line, col)
 
     out = []
-    known = set(joints)
     owner: dict[int, str] = {}
     for name, servo in cfg.servos.joints.items():
-        if name not in known:
-            out.append(MissionError(f"servos.joints.{name}: the model has no such joint with a servo (its joints: "
-                                    f"{', '.join(joints)})", cfg.file, *at(name)))
+        if name not in joints:
+            out.append(error(f"servos.joints.{name}: the model has no such joint with a servo (its joints: "
+                             f"{', '.join(joints)})", "joints", name))
         if servo.id in owner:
-            out.append(MissionError(f"servos.joints.{name}.id: servo {servo.id} is {owner[servo.id]}'s already",
-                                    cfg.file, *at(name, "id")))
+            out.append(error(f"servos.joints.{name}.id: servo {servo.id} is {owner[servo.id]}'s already",
+                             "joints", name, "id"))
         else:
             owner[servo.id] = name
+    fingers = [n for n, group in joints.items() if group == "gripper"]
+    for i, name in enumerate(cfg.servos.grippers):
+        if name not in fingers:
+            out.append(error(f"servos.grippers.{i}: {name} is no finger joint of the model (its fingers: "
+                             f"{', '.join(fingers) or 'none'})", "grippers", i))
+    for name, grip in cfg.servos.gripper_servos.items():
+        if grip.id in owner:
+            out.append(error(f"servos.gripper_servos.{name}.id: servo {grip.id} is {owner[grip.id]}'s already",
+                             "gripper_servos", name, "id"))
+        else:
+            owner[grip.id] = name
     return out
 
 
@@ -223,8 +413,10 @@ def load_robot_file(path: str | Path) -> RobotFile:
         errors = []
         for err in e.errors():
             loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
-            line, col = _locate(root, loc)
-            where = ".".join(str(p) for p in loc)
-            msg = err["msg"].removeprefix("Value error, ")
-            errors.append(MissionError(f"{where}: {msg}" if where else msg, file, line, col))
+            cause = err.get("ctx", {}).get("error")
+            found = cause.items if isinstance(cause, _Problems) else [((), err["msg"].removeprefix("Value error, "))]
+            for keys, msg in found:  # a model's check: each problem at the key it names
+                line, col = _locate(root, (*loc, *keys))
+                where = ".".join(str(p) for p in (*loc, *keys))
+                errors.append(MissionError(f"{where}: {msg}" if where else msg, file, line, col))
         raise MissionInvalid(errors) from None

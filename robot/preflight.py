@@ -50,9 +50,9 @@ def _devices(cfg: RobotFile) -> tuple[ServoBus, MocapSource]:
     else:  # the rcb4 adapter (robot/rcb4_bus.py)
         from aerohumanoid.robot.rcb4_bus import Rcb4ServoBus  # type: ignore[import-not-found]
 
-        sv = cfg.servos
-        servos = Rcb4ServoBus(sv.port, {n: j.model_dump() for n, j in sv.joints.items()},
-                              grippers=sv.gripper_servos or None, foot_sensors=sv.foot_sensors, baudrate=sv.baud)
+        sv = cfg.servos  # the typed models as they are (ids whole numbers, no key dropped)
+        servos = Rcb4ServoBus(sv.port, sv.joints, grippers=sv.gripper_servos or None, foot_sensors=sv.foot_sensors,
+                              baudrate=sv.baud)
     if cfg.mocap.driver == "sitl":
         from aerohumanoid.robot.sitl_channel import SitlMocap
 
@@ -84,10 +84,10 @@ def connect(cfg: RobotFile, params: RobotParams, mission: Any) -> RobotBackend:
 
     problems: list[str] = []
     link = FlightLink(cfg.flight_unit)
-    servos, mocap = _devices(cfg)
     opened: list[Any] = []
     stereo, calibration, grabber = None, None, None
     try:
+        servos, mocap = _devices(cfg)  # a driver's constructor that raises must not leave the link open
         if not link.wait_heartbeat(cfg.flight_unit.heartbeat_timeout):
             problems.append(f"flight unit: no HEARTBEAT from system {cfg.flight_unit.system_id} at "
                             f"{cfg.flight_unit.link} within {cfg.flight_unit.heartbeat_timeout:g} s")

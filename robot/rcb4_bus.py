@@ -40,6 +40,16 @@ MAX_FRAMES = 255
 """Longest move one command can ask for (rcb4 clamps the frame count to 255: 2.55 s)."""
 GRAMS_FORCE = 9.80665e-3
 """N per gram-force."""
+SERVO_ID_MAX = 35
+"""Highest ICS servo id the board drives (ids 0..35)."""
+SENSOR_ID_MIN, SENSOR_ID_MAX = 38, 61
+"""Joint-base sensor ids as ``read_jointbase_sensor_ids()`` lists them (rcb4: from 38, 24 boards)."""
+ForceSource = Literal["wrench", "force"]
+"""Which value of a sensor board is its force: ``wrench`` (calibrated Fz) or ``force`` (4 channels)."""
+
+
+def _whole_in(value: Any, lo: int, hi: int) -> bool:
+    return not isinstance(value, bool) and isinstance(value, (int, np.integer)) and lo <= value <= hi
 
 
 class Rcb4Error(RuntimeError):
@@ -58,8 +68,8 @@ class ServoSpec:
     """rad, joint angle when the servo is at 0."""
 
     def __post_init__(self) -> None:
-        if isinstance(self.id, bool) or not isinstance(self.id, (int, np.integer)) or not 0 <= self.id < 36:
-            raise ValueError(f"servo id must be a whole number 0..35, got {self.id!r}")
+        if not _whole_in(self.id, 0, SERVO_ID_MAX):
+            raise ValueError(f"servo id must be a whole number 0..{SERVO_ID_MAX}, got {self.id!r}")
         if self.direction not in (1, -1) or isinstance(self.direction, bool):
             raise ValueError(f"servo direction must be +1 or -1, got {self.direction!r}")
         if isinstance(self.offset, bool) or not math.isfinite(float(self.offset)):
@@ -87,25 +97,33 @@ class ForceSensorSpec:
     """A foot's force sensor board: its joint-base sensor id and which value gives the force."""
 
     id: int
-    """Sensor id as ``read_jointbase_sensor_ids()`` lists it (38 and up)."""
-    source: Literal["wrench", "force"] = "wrench"
+    """Sensor id as ``read_jointbase_sensor_ids()`` lists it (38..61)."""
+    source: ForceSource = "wrench"
     """``wrench``: the calibrated Fz (grams-force); ``force``: the sum of the 4 channels."""
     scale: float = GRAMS_FORCE
     """N per unit of ``source`` (for ``wrench``: 9.80665e-3, grams-force to newtons)."""
 
     def __post_init__(self) -> None:
+        if not _whole_in(self.id, SENSOR_ID_MIN, SENSOR_ID_MAX):
+            raise ValueError(f"force sensor id must be a whole number {SENSOR_ID_MIN}..{SENSOR_ID_MAX}, "
+                             f"got {self.id!r}")
         if self.source not in ("wrench", "force"):
             raise ValueError(f"force sensor source must be 'wrench' or 'force', got {self.source!r}")
-        if not (math.isfinite(float(self.scale)) and self.scale > 0):
+        if isinstance(self.scale, bool) or not (math.isfinite(float(self.scale)) and self.scale > 0):
             raise ValueError(f"force sensor scale must be positive (N per unit), got {self.scale!r}")
 
 
 def _coerce(value: Any, cls: type, fields: Sequence[str]) -> Any:
-    """``cls`` from an instance, a mapping or any object with those attributes (a pydantic model)."""
+    """``cls`` from an instance, a mapping of those fields or any object with those attributes (the
+    robot file's typed models, robot/config.py). A mapping's other keys are refused, never dropped:
+    a typo (``sorce:``) would leave its field at the default."""
     if isinstance(value, cls):
         return value
     if isinstance(value, Mapping):
-        return cls(**{k: value[k] for k in fields if k in value})
+        unknown = sorted(str(k) for k in value if k not in fields)
+        if unknown:
+            raise ValueError(f"{cls.__name__}: unknown key(s) {', '.join(unknown)} (known: {', '.join(fields)})")
+        return cls(**dict(value))
     return cls(**{k: getattr(value, k) for k in fields if hasattr(value, k)})
 
 
@@ -120,9 +138,11 @@ def _default_factory() -> Any:
 class Rcb4ServoBus:
     """``ServoBus`` over an rcb4 ``ARMH7Interface`` on ``port`` (None: ``auto_open``).
 
-    ``servo_map``: joint name → :class:`ServoSpec` (or a mapping / object with ``id``,
-    ``direction``, ``offset``); ``grippers``: name → :class:`GripperSpec`; ``foot_sensors``:
-    (left, right) :class:`ForceSensorSpec`. ``default_frames``: frames of a move sent without a
+    ``servo_map``: joint name → :class:`ServoSpec` (or an object with ``id``, ``direction``,
+    ``offset``, as the robot file's ``JointMap``, or a mapping of exactly those keys); ``grippers``:
+    name → :class:`GripperSpec` (or ``GripperServo``); ``foot_sensors``: (left, right)
+    :class:`ForceSensorSpec` (or ``FootSensor``). The robot file's models (robot/config.py) are
+    taken as they are: their whole-number ids stay whole. ``default_frames``: frames of a move sent without a
     speed (1 = 10 ms: the servo goes at its own top speed, right for 100 Hz streaming);
     ``gripper_frames``: frames of a gripper move. ``interface_factory`` builds the interface
     (default: ``rcb4.armh7interface.ARMH7Interface()``, imported on :meth:`connect`).
@@ -316,5 +336,5 @@ class Rcb4ServoBus:
                 self._iface = None
 
 
-__all__ = ["FRAME_TIME", "MAX_FRAMES", "SERVO_RANGE_DEG", "ForceSensorSpec", "GripperSpec", "Rcb4Error",
-           "Rcb4ServoBus", "ServoSpec"]
+__all__ = ["FRAME_TIME", "GRAMS_FORCE", "MAX_FRAMES", "SENSOR_ID_MAX", "SENSOR_ID_MIN", "SERVO_ID_MAX",
+           "SERVO_RANGE_DEG", "ForceSensorSpec", "ForceSource", "GripperSpec", "Rcb4Error", "Rcb4ServoBus", "ServoSpec"]

@@ -14,6 +14,7 @@ from types import SimpleNamespace
 import numpy as np
 import pytest
 
+from aerohumanoid.robot.config import RobotFile
 from aerohumanoid.robot.rcb4_bus import (
     ForceSensorSpec,
     GripperSpec,
@@ -315,11 +316,12 @@ def backend(at_end="hold"):
     cfg = RobotFile.model_validate({
         "flight_unit": {"link": "udpout:127.0.0.1:1"},
         "servos": {"driver": "rcb4", "port": "/dev/ttyUSB0", "at_end": at_end,
-                   "joints": {"head": {"id": 7}, "neck": {"id": 5, "direction": -1}}},
+                   "joints": {"head": {"id": 7}, "neck": {"id": 5, "direction": -1}},
+                   "foot_sensors": [{"id": 40}, {"id": 42}]},
         "mocap": {"driver": "vicon", "hostname": "h", "robot_body": "aerohumanoid"}})
     fake = FakeARMH7Interface(servo_ids=(5, 7), sensors={40: sensor(1000.0), 42: sensor(1000.0)})
-    bus = Rcb4ServoBus("/dev/ttyUSB0", {n: j.model_dump() for n, j in cfg.servos.joints.items()},
-                       foot_sensors=(ForceSensorSpec(40), ForceSensorSpec(42)), interface_factory=lambda: fake)
+    bus = Rcb4ServoBus("/dev/ttyUSB0", cfg.servos.joints, foot_sensors=cfg.servos.foot_sensors,
+                       interface_factory=lambda: fake)
     bus.connect()
     return RobotBackend(cfg, load_robot_params(), FakeLink(fake), bus, StillMocap()), fake
 
@@ -352,3 +354,68 @@ def test_servos_are_freed_at_the_end_only_if_asked_and_the_unit_is_disarmed():
     b.link.tm.armed = False
     assert b.end_servos() == "servos: freed (servos.at_end: free)"
     assert not any(fake.on.values())
+
+
+# ------------------------------------------------------------------ the robot file's typed values
+
+
+@pytest.mark.parametrize(("kwargs", "message"), [
+    ({"foot_sensors": ({"id": 40, "sorce": "force"}, {"id": 42})}, r"ForceSensorSpec: unknown key\(s\) sorce"),
+    ({"foot_sensors": ({"id": 40}, {"id": 42, "scael": 2.0})}, r"ForceSensorSpec: unknown key\(s\) scael"),
+    ({"grippers": {"l_finger": {"id": 30, "open": 0.0, "close": 0.5}}}, r"GripperSpec: unknown key\(s\) close"),
+    ({"servo_map": {"a": {"id": 1, "ofset": 0.1}}}, r"ServoSpec: unknown key\(s\) ofset"),
+    ({"foot_sensors": (ForceSensorSpec(40), {"id": 3})}, "force sensor id must be a whole number 38..61"),
+])
+def test_a_misspelt_key_is_refused_not_dropped(kwargs: dict, message: str) -> None:
+    """A mapping's unknown key would have left its field at the default (a `sorce: force` read the
+    wrench): refused, whoever builds the bus."""
+    servo_map = kwargs.pop("servo_map", SERVOS)
+    with pytest.raises(ValueError, match=message):
+        Rcb4ServoBus("p", servo_map, interface_factory=FakeARMH7Interface, **kwargs)
+
+
+def _rcb4_file() -> RobotFile:
+    return RobotFile.model_validate({
+        "flight_unit": {"link": "udpout:127.0.0.1:1"},
+        "servos": {"driver": "rcb4", "port": "/dev/ttyUSB0", "joints": {"l_shin": {"id": 7, "offset": 0.1}},
+                   "gripper_servos": {"l_finger": {"id": 30, "open": 0.0, "closed": 0.6}},
+                   "foot_sensors": [{"id": 40}, {"id": 42, "source": "force", "scale": 0.5}]},
+        "mocap": {"driver": "sitl", "hostname": "tcp://127.0.0.1:1", "robot_body": "aerohumanoid"}})
+
+
+def test_the_preflight_builds_the_bus_from_the_files_typed_values() -> None:
+    """The robot file's `id: 30` reaches the bus as 30 (a dict of floats made it 30.0, which the bus
+    refused at connect time, with no place in the file) and every sensor field as written."""
+    from aerohumanoid.robot.preflight import _devices
+
+    bus, _ = _devices(_rcb4_file())
+    assert isinstance(bus, Rcb4ServoBus)
+    assert bus.servos == {"l_shin": ServoSpec(7, 1, 0.1)}
+    assert bus.grippers == {"l_finger": GripperSpec(30, 0.0, 0.6)}
+    assert bus.foot_sensors == (ForceSensorSpec(40), ForceSensorSpec(42, "force", 0.5))
+
+
+def test_a_driver_that_cannot_be_built_leaves_no_link_open(monkeypatch: pytest.MonkeyPatch) -> None:
+    """The bus's constructor used to run before connect's try: its failure left the FlightLink open."""
+    import aerohumanoid.robot.preflight as preflight
+    from aerohumanoid.control.params import load_robot_params
+    from aerohumanoid.robot import rcb4_bus
+
+    links: list[Link] = []
+
+    class Link:
+        def __init__(self, cfg: object) -> None:
+            self.closed = False
+            links.append(self)
+
+        def close(self) -> None:
+            self.closed = True
+
+    def broken(*args: object, **kwargs: object) -> None:
+        raise ValueError("servo id 30 is given to both 'l_finger' and 'r_finger'")
+
+    monkeypatch.setattr(preflight, "FlightLink", Link)
+    monkeypatch.setattr(rcb4_bus, "Rcb4ServoBus", broken)
+    with pytest.raises(ValueError, match="given to both"):
+        preflight.connect(_rcb4_file(), load_robot_params(), None)
+    assert len(links) == 1 and links[0].closed
