@@ -183,7 +183,7 @@ def test_hover_through_a_lossy_delayed_link(tmp_path):
 
 
 def test_preflight_refuses_a_mission_that_looks_without_a_camera(tmp_path, capsys):
-    with sitl(tmp_path) as s:  # no --camera-fps: the profile names no camera
+    with sitl(tmp_path, world="wall") as s:  # no --camera-fps: the profile names no camera (the plate it has)
         rc = main(["run", str(MISSIONS / "place_on_wall.yaml"), "--robot", str(s.profile), "--report",
                    str(tmp_path / "r.json"), "--log", str(tmp_path / "r.csv")])
     assert rc == 2
