@@ -65,7 +65,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                     "eq. 7-12), computed exactly, and the theta that maximises max tau_y - min tau_y.")
     p.add_argument("--json", action="store_true", help="print the analysis as JSON (SI units)")
     p.add_argument("--plot", metavar="PNG", help="write the feasible-torque figure to PNG")
-    p.add_argument("--robot", metavar="FILE", help="robot parameter YAML (default: the packaged control/robot.yaml)")
+    p.add_argument("--robot", metavar="PARAMS",
+                   help="robot parameter YAML: keys of control/robot.yaml replacing the packaged values")
     p.add_argument("--points", type=int, default=361, help="theta grid points over [-pi/2, pi/2] (default 361)")
     p.add_argument("--flat-tol", type=_finite, default=1e-3,
                    help="relative width tolerance under which the curve counts as flat (default 0.001)")
@@ -109,9 +110,15 @@ def run(args: argparse.Namespace) -> int:
     from aerohumanoid.control.design import DesignProblem, optimal_orientation
 
     path = args.robot
+    from aerohumanoid.mission.errors import MissionInvalid
+    from aerohumanoid.mission.language import load_robot_param_file
+
     try:
-        params = load_robot_params(path)
+        params = load_robot_params() if path is None else load_robot_param_file(path)
         problem = DesignProblem.from_params(params)
+    except MissionInvalid as e:  # every problem at its line
+        print(e, file=sys.stderr)
+        return 2
     except ROBOT_FILE_ERRORS as e:
         return _fail(robot_file_error(path, e))
     if args.points < 3:

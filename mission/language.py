@@ -516,6 +516,25 @@ def _default_robot() -> RobotParams:
     return load_robot_params()
 
 
+def load_robot_param_file(path: str | Path) -> RobotParams:
+    """A robot parameter file (``mission design``/``urdf --robot``): keys of control/robot.yaml, each
+    given replacing its value (the rest keep the packaged file's), checked as a mission's ``robot:``
+    overrides are. Raises :class:`MissionInvalid` with every problem at its line."""
+    file = str(path)
+    root, errors = load_nodes_lenient(read_text(path, "a robot parameter file is a YAML text file"), file)
+    if errors:
+        raise MissionInvalid(errors)
+    if root.kind != "map":
+        raise MissionInvalid([MissionError("a robot parameter file is a mapping of control/robot.yaml's keys",
+                                           file, root.line, root.col)])
+    c = _Checker(file, {})
+    params = c.validate(RobotParams, root, "", "parameter", data=deep_merge(_default_robot().model_dump(),
+                                                                              plain(root)))
+    if c.errors or params is None:
+        raise MissionInvalid(c.errors)
+    return params
+
+
 def _check_robot(c: _Checker, m: Mission, robot: Node | None) -> None:
     base = _default_robot()
     m.robot = base

@@ -13,7 +13,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     """Register ``mission urdf`` (called by mission/cli.py)."""
     p = subparsers.add_parser("urdf", help="the robot model as URDF (for 3D viewers)")
     p.add_argument("-o", "--output", metavar="PATH", help="file to write (default: standard output)")
-    p.add_argument("--robot", metavar="FILE", help="robot parameter YAML (default: the packaged control/robot.yaml)")
+    p.add_argument("--robot", metavar="PARAMS",
+                   help="robot parameter YAML: keys of control/robot.yaml replacing the packaged values")
     p.set_defaults(func=run)
 
 
@@ -32,8 +33,14 @@ def run(args: argparse.Namespace) -> int:
     from aerohumanoid.mission.design_cli import ROBOT_FILE_ERRORS, robot_file_error
 
     path = args.robot
+    from aerohumanoid.mission.errors import MissionInvalid
+    from aerohumanoid.mission.language import load_robot_param_file
+
     try:
-        params = load_robot_params(path)
+        params = load_robot_params() if path is None else load_robot_param_file(path)
+    except MissionInvalid as e:  # every problem at its line
+        print(e, file=sys.stderr)
+        return 2
     except ROBOT_FILE_ERRORS as e:
         return _fail(robot_file_error(path, e))
     text = robot_urdf(build_model(params))

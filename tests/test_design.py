@@ -21,6 +21,7 @@ from aerohumanoid.control import design as D
 from aerohumanoid.control.allocation import thrust_and_angle
 from aerohumanoid.control.params import DEFAULT_ROBOT_FILE, GRAVITY, FlightUnitParams, load_robot_params
 from aerohumanoid.mission import design_cli
+from aerohumanoid.mission.cli import main
 
 
 def paper_eq3(l: float, d_f: float, d_r: float, h: float) -> np.ndarray:
@@ -422,18 +423,28 @@ def test_cli_infeasible_robot(tmp_path: Path, capsys: pytest.CaptureFixture[str]
 
 
 @pytest.mark.parametrize("content, message", [
-    ("flight_unit: {mass: 1.0}\n", "invalid parameters"),
-    ("[1, 2\n", "not valid YAML"),
-    (None, "not found"),
+    ("flight_unit:\n  mass: -1.0\n", "{f}:2:9: error: 'flight_unit.mass': Input should be greater than 0"),
+    ("flight_unit:\n  mas: 1.0\n", "{f}:2:3: error: unknown parameter 'mas'; did you mean 'mass'?"),
+    ("flight_unit:\n  mass: '1.0'\n", "{f}:2:9: error: 'flight_unit.mass': expected a number, got text"),
+    ("[1, 2\n", "{f}:2:1: error: YAML syntax"),
+    (None, "{f}:1:1: error: cannot read the file"),
 ])
-def test_cli_bad_robot_file(tmp_path: Path, capsys: pytest.CaptureFixture[str], content: str | None,
-                            message: str) -> None:
+def test_cli_bad_robot_file_is_an_error_at_its_line(tmp_path: Path, capsys: pytest.CaptureFixture[str],
+                                                    content: str | None, message: str) -> None:
     path = tmp_path / "robot.yaml"
     if content is not None:
         path.write_text(content)
-    assert run_cli(["--robot", str(path)]) == 2
-    err = capsys.readouterr().err
-    assert "mission design: error:" in err and message in err
+    for cli in (run_cli, lambda argv: main(["urdf", *argv])):
+        assert cli(["--robot", str(path)]) == 2
+        assert capsys.readouterr().err.startswith(message.format(f=path))
+
+
+def test_cli_a_robot_file_of_a_few_keys_keeps_the_rest_of_the_packaged_one(tmp_path: Path,
+                                                                         capsys: pytest.CaptureFixture[str]) -> None:
+    (tmp_path / "robot.yaml").write_text("flight_unit: {thrust_max: 9.0}\n")  # 27 N for a 32.8 N robot
+    assert run_cli(["--robot", str(tmp_path / "robot.yaml"), "--json", "--points", "31"]) == 0
+    out = json.loads(capsys.readouterr().out)
+    assert out["feasible"] is False and out["lambda_max"] == 9.0
 
 
 def test_cli_rejects_bad_alpha_limits(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
