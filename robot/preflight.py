@@ -74,7 +74,9 @@ def _camera(cfg: RobotFile) -> tuple[StereoSource, Any]:
     c = cfg.camera
     source = c.source if c.layout == "side_by_side" else (c.source, c.right)
     calib_path = None if c.calibration is None else str(cfg.base_dir / c.calibration)
-    return VideoCaptureStereo(source, layout=c.layout), load_calibration(calib_path)
+    calibration = load_calibration(calib_path)
+    # each eye must be the size the calibration is for: a pair of another size is refused at its read
+    return VideoCaptureStereo(source, layout=c.layout, size=tuple(calibration.image_size)), calibration
 
 
 def connect(cfg: RobotFile, params: RobotParams, mission: Any) -> RobotBackend:

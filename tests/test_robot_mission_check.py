@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import pytest
 from test_robot_file import GOOD
 
 from aerohumanoid.mission.cli import main
@@ -51,3 +52,17 @@ def test_a_link_that_cannot_be_opened_is_one_line_and_exit_1_in_run_and_stop(tmp
             err = capsys.readouterr().err
             assert "internal error" not in err and "Traceback" not in err, err
             assert "device libraries" in err or "cannot reach" in err, err
+
+
+def test_preflight_opens_the_camera_for_the_calibrations_image_size(tmp_path):
+    """A camera of another size than its calibration was refused only when a behaviour looked, in
+    flight; the capture pre-flight opens now refuses such a pair at its first read."""
+    pytest.importorskip("cv2")
+    from aerohumanoid.robot.config import load_robot_file
+    from aerohumanoid.robot.preflight import _camera
+
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(GOOD.replace("{l_knee: {id: 7, direction: -1}}", "{}")
+                     + 'camera: {source: "http://127.0.0.1:9/stream.mjpg"}\n')
+    stereo, calibration = _camera(load_robot_file(robot))
+    assert stereo.size == tuple(calibration.image_size) == (640, 480)
