@@ -107,6 +107,6 @@ def test_stdout_and_errors(capsys, tmp_path):
     assert main(["urdf"]) == 0
     assert capsys.readouterr().out.startswith("<?xml")
     assert main(["urdf", "--robot", str(tmp_path / "missing.yaml")]) == 2
-    assert "robot file not found" in capsys.readouterr().err
+    assert capsys.readouterr().err.startswith(f"{tmp_path / 'missing.yaml'}:1:1: error: cannot read the file")
     (tmp_path / "d").mkdir()
     assert main(["urdf", "-o", str(tmp_path / "d")]) == 2
