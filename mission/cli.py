@@ -21,6 +21,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from aerohumanoid.mission.argtypes import whole_number
+
 if TYPE_CHECKING:
     from aerohumanoid.mission.compiler import CompiledMission
 
@@ -129,14 +131,8 @@ def _outputs_ok(inputs: dict[str, str | Path], outputs: dict[str, str | Path]) -
     return True
 
 
-def _seed(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if not 0 <= value < 2**32:
-        raise argparse.ArgumentTypeError(f"must be between 0 and 2**32 - 1, got {value}")
-    return value
+_seed = whole_number(0, 2**32 - 1, rule="must be between 0 and 2**32 - 1")
+"""--seed: what numpy's generators take."""
 
 
 def cmd_run(args: argparse.Namespace) -> int:

@@ -11,6 +11,7 @@ import os
 import sys
 from typing import Any
 
+from aerohumanoid.mission.argtypes import whole_number
 from aerohumanoid.mission.errors import MissionInvalid
 from aerohumanoid.mission.sweep_dist import SweepUsageError, parse_varies
 
@@ -29,14 +30,8 @@ def _positive(text: str) -> float:
     return value
 
 
-def _count(text: str) -> int:
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 1:
-        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
-    return value
+_count = whole_number(1)
+"""--runs, --workers: a whole number of at least 1."""
 
 
 def register(sub: argparse._SubParsersAction) -> None:

@@ -16,6 +16,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from aerohumanoid.mission.argtypes import whole_number
 from aerohumanoid.perception.calibration import CalibrationError, load_calibration
 from aerohumanoid.perception.stereo import MarkerDetection, StereoMarkerDetector
 
@@ -63,15 +64,8 @@ def _refusal(raw: bytes, err: cv2.error) -> str:
     return "its header claims more pixels than OpenCV decodes"
 
 
-def _marker_id(text: str) -> int:
-    """An ``--id``: a whole number from 0 (ArUco ids count from 0)."""
-    try:
-        value = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"not a whole number: {text!r}") from None
-    if value < 0:
-        raise argparse.ArgumentTypeError(f"a marker id is 0 or more, got {value}")
-    return value
+_marker_id = whole_number(0, rule="a marker id is 0 or more")
+"""An ``--id``: ArUco ids count from 0."""
 
 
 def _check_size(path: str, img: np.ndarray, size: tuple[int, int]) -> None:
