@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -73,15 +73,26 @@ def _source(v: Any) -> Any:
     return v
 
 
-def _extent(v: float) -> float:
-    if v > OBJECT_SIZE_MAX:
-        raise ValueError(f"{v:g} m is over {OBJECT_SIZE_MAX:g} m (extents are in metres)")
-    return v
+def _within(ok: Callable[[float], bool], message: str) -> AfterValidator:
+    """A check of a number after its type and bounds: ``message`` (``{v}`` the value) unless ``ok(v)``;
+    for a limit whose likeliest breach is a unit mistake, which the message names."""
+    def check(v: float) -> float:
+        if not ok(v):
+            raise ValueError(message.format(v=v))
+        return v
+
+    return AfterValidator(check)
 
 
 CameraSource = Annotated[str | int, BeforeValidator(_source)]
-Extent = Annotated[float, Field(strict=True, gt=0), AfterValidator(_extent)]
+Extent = Annotated[float, Field(strict=True, gt=0), _within(
+    lambda v: v <= OBJECT_SIZE_MAX, f"{{v:g}} m is over {OBJECT_SIZE_MAX:g} m (extents are in metres)")]
 """m, one extent of a tracked object: over 0, at most OBJECT_SIZE_MAX."""
+ServoAngle = Annotated[Float, _within(lambda v: abs(math.degrees(v)) <= SERVO_RANGE_DEG,
+                                      f"{{v:g}} rad is beyond the servo's ±{SERVO_RANGE_DEG:g}° "
+                                      f"(±{math.radians(SERVO_RANGE_DEG):.3f} rad): positions are in radians, "
+                                      "not degrees")]
+"""rad, an rcb4 servo's angle: within its range (a value in degrees is the likely breach)."""
 
 
 class _Problems(ValueError):
@@ -131,30 +142,16 @@ class JointMap(_Strict):
 
     id: Int = Field(ge=0, le=SERVO_ID_MAX)
     direction: Annotated[Literal[1, -1], BeforeValidator(_whole)] = 1
-    offset: Float = Field(0.0, description="rad, |offset| ≤ π")
-
-    @field_validator("offset")
-    @classmethod
-    def _rad(cls, v: float) -> float:
-        if abs(v) > math.pi:
-            raise ValueError(f"{v:g} rad is beyond ±π: an offset is in radians, not degrees")
-        return v
+    offset: Annotated[Float, _within(lambda v: abs(v) <= math.pi, "{v:g} rad is beyond ±π: an offset is in "
+                                     "radians, not degrees")] = Field(0.0, description="rad, |offset| ≤ π")
 
 
 class GripperServo(_Strict):
     """A gripper's own servo (rcb4): its ICS id and its open and closed positions (rad, servo angle)."""
 
     id: Int = Field(ge=0, le=SERVO_ID_MAX)
-    open: Float = Field(description="rad, rcb4 servo angle")
-    closed: Float = Field(description="rad, rcb4 servo angle")
-
-    @field_validator("open", "closed")
-    @classmethod
-    def _reach(cls, v: float) -> float:
-        if abs(math.degrees(v)) > SERVO_RANGE_DEG:
-            raise ValueError(f"{v:g} rad is beyond the servo's ±{SERVO_RANGE_DEG:g}° "
-                             f"(±{math.radians(SERVO_RANGE_DEG):.3f} rad): positions are in radians, not degrees")
-        return v
+    open: ServoAngle = Field(description="rad, rcb4 servo angle")
+    closed: ServoAngle = Field(description="rad, rcb4 servo angle")
 
 
 class FootSensor(_Strict):
@@ -226,15 +223,9 @@ class MocapObject(_Strict):
 
     body: str = Field(description="its rigid-body name in the motion-capture system")
     size: tuple[Extent, Extent, Extent] = Field(description="m, full extents along the object's x, y, z")
-    mass: Float = Field(gt=0, description="kg")
-
-    @field_validator("mass")
-    @classmethod
-    def _payload(cls, v: float) -> float:
-        if v > OBJECT_MASS_MAX:
-            raise ValueError(f"{v:g} kg is over {OBJECT_MASS_MAX:g} kg, more than this robot could carry "
-                             "(kilograms, not grams)")
-        return v
+    mass: Annotated[Float, _within(lambda v: v <= OBJECT_MASS_MAX, f"{{v:g}} kg is over {OBJECT_MASS_MAX:g} kg, "
+                                   "more than this robot could carry (kilograms, not grams)")] = Field(
+        gt=0, description="kg")
 
 
 class Mocap(_Strict):
@@ -245,15 +236,9 @@ class Mocap(_Strict):
     hostname: str = Field(description="the mocap server (motioncapture) or tcp://HOST:PORT (sitl)")
     robot_body: str = Field(description="the robot's rigid-body name")
     objects: dict[str, MocapObject] = Field(default_factory=dict, description="object name → rigid body")
-    max_age: Float = Field(0.1, gt=0, description="s, a pose older than this is not tracked")
-
-    @field_validator("max_age")
-    @classmethod
-    def _unit_limit(cls, v: float) -> float:
-        if v > MOCAP_AGE_MAX:
-            raise ValueError(f"{v:g} s is over the flight unit's own {MOCAP_AGE_MAX:g} s limit on a pose's age "
-                             "(seconds, not milliseconds)")
-        return v
+    max_age: Annotated[Float, _within(lambda v: v <= MOCAP_AGE_MAX, f"{{v:g}} s is over the flight unit's own "
+                                      f"{MOCAP_AGE_MAX:g} s limit on a pose's age (seconds, not milliseconds)")] = (
+        Field(0.1, gt=0, description="s, a pose older than this is not tracked"))
 
     @model_validator(mode="after")
     def _bodies(self) -> Mocap:
@@ -286,24 +271,14 @@ class Safety(_Strict):
 
     battery_min: Float = Field(20.0, gt=0, description="V, no arming below")
     geofence: Geofence = Geofence()
-    link_hold: Float = Field(0.5, gt=0, description="s without a setpoint before the unit holds position")
+    link_hold: Annotated[Float, _within(lambda v: v >= LINK_HOLD_MIN, f"{{v:g}} s is under {LINK_HOLD_MIN:g} s: "
+                                        f"the unit would hold at a few late {CONTROL_TICK * 1000:g} ms ticks "
+                                        "(seconds, not milliseconds)")] = Field(
+        0.5, gt=0, description="s without a setpoint before the unit holds position")
     link_land: Float = Field(3.0, gt=0, description="s without a setpoint before it lands and disarms")
-    land_speed: Float = Field(0.7, gt=0, description="m/s, descent of the flight unit's own landing")
-
-    @field_validator("link_hold")
-    @classmethod
-    def _ticks(cls, v: float) -> float:
-        if v < LINK_HOLD_MIN:
-            raise ValueError(f"{v:g} s is under {LINK_HOLD_MIN:g} s: the unit would hold at a few late "
-                             f"{CONTROL_TICK * 1000:g} ms ticks (seconds, not milliseconds)")
-        return v
-
-    @field_validator("land_speed")
-    @classmethod
-    def _gentle(cls, v: float) -> float:
-        if v > LAND_SPEED_MAX:
-            raise ValueError(f"{v:g} m/s is over {LAND_SPEED_MAX:g} m/s (metres per second, not cm/s)")
-        return v
+    land_speed: Annotated[Float, _within(lambda v: v <= LAND_SPEED_MAX, f"{{v:g}} m/s is over {LAND_SPEED_MAX:g} "
+                                         "m/s (metres per second, not cm/s)")] = Field(
+        0.7, gt=0, description="m/s, descent of the flight unit's own landing")
 
     @model_validator(mode="after")
     def _order(self) -> Safety:

@@ -183,14 +183,6 @@ CASES = [
 ]
 
 
-@pytest.mark.parametrize(("old", "new", "at", "message"), CASES)
-def test_a_bad_value_is_refused_at_its_key(tmp_path: Path, old: str, new: str, at: str, message: str) -> None:
-    assert old in BLOCK
-    text = BLOCK.replace(old, new, 1)
-    f, lines = _errors(tmp_path, text)
-    assert len(lines) == 1 and lines[0].startswith(f"{f}:{_pos(text, at)}: error: {message}"), lines
-
-
 RCB4_CASES = [
     # 5: the heel sensors are typed: a misspelt key is an error, not dropped
     ("- {id: 40, source: wrench,", "- {id: 40, sorce: force,", "sorce", "servos.foot_sensors.0.sorce: Extra inputs"),
@@ -213,10 +205,14 @@ RCB4_CASES = [
 ]
 
 
-@pytest.mark.parametrize(("old", "new", "at", "message"), RCB4_CASES)
-def test_a_bad_rcb4_part_is_refused_at_its_key(tmp_path: Path, old: str, new: str, at: str, message: str) -> None:
-    assert old in RCB4
-    text = RCB4.replace(old, new, 1)
+@pytest.mark.parametrize(("base", "old", "new", "at", "message"),
+                         [("sitl", *c) for c in CASES] + [("rcb4", *c) for c in RCB4_CASES])
+def test_a_bad_value_is_refused_at_its_key(tmp_path: Path, base: str, old: str, new: str, at: str,
+                                           message: str) -> None:
+    """A file of each driver (``BLOCK``: sitl, ``RCB4``) with one value changed: that one error, at its key."""
+    block = BLOCK if base == "sitl" else RCB4
+    assert old in block
+    text = block.replace(old, new, 1)
     f, lines = _errors(tmp_path, text)
     assert len(lines) == 1 and lines[0].startswith(f"{f}:{_pos(text, at)}: error: {message}"), lines
 
