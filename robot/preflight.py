@@ -10,6 +10,7 @@ one-off work runs with the robot armed (docs/robot.md, "Failsafes").
 
 from __future__ import annotations
 
+import math
 import time
 from typing import TYPE_CHECKING, Any
 
@@ -116,7 +117,8 @@ def connect(cfg: RobotFile, params: RobotParams, mission: Any) -> RobotBackend:
         if servos in opened:
             problems += _servo_problems(cfg, params, servos)
         if mocap in opened:
-            problems += _mocap_problems(cfg, mocap)
+            problems += (_mocap_problems(cfg, mocap)
+                         or _pose_problems(cfg, params, mocap.poses()[cfg.mocap.robot_body]))
         tm = link.tm
         if tm.battery is not None and tm.battery < cfg.safety.battery_min:
             problems.append(f"battery: {tm.battery:.2f} V is below safety.battery_min {cfg.safety.battery_min:g} V")
@@ -168,6 +170,39 @@ def _mocap_problems(cfg: RobotFile, mocap: MocapSource) -> list[str]:
     lost = [f"{what} (rigid body '{b}')" for b, what in wanted.items()
             if b not in poses or time.monotonic() - poses[b].t >= cfg.mocap.max_age]
     return [f"motion capture: does not track {', '.join(lost)}"]
+
+
+START_HEIGHT_TOL = 0.1
+"""m, how far the robot body's height may be from the model's standing height at pre-flight (a robot
+at rest on its feet; its posture's few cm are inside it, a Y-up frame or an origin off the floor not)."""
+START_TILT_MAX = 10.0
+"""deg, the most the robot body may lean from upright at pre-flight."""
+
+
+def _pose_problems(cfg: RobotFile, params: RobotParams, pose: Any) -> list[str]:
+    """What the robot's motion-capture pose says is wrong with the frame before arming: it must stand
+    on the floor at the model's standing height, upright, inside the geofence (docs/robot.md: the
+    frame is x forward, y left, z up, its origin on the floor; the robot body's frame is the CoG
+    frame). Landing aims at the standing height as a height above the floor."""
+    from aerohumanoid.control.clutch import cached_clutch_choice
+    from aerohumanoid.control.model import build_model
+
+    model = build_model(params)
+    stand = float(-model.sole_corners(cached_clutch_choice(model, "leg").posture)[:, 2].min())
+    (x, y, z), (qx, qy, _, _) = (float(v) for v in pose.position), (float(v) for v in pose.quaternion)
+    tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))))
+    frame = "is the frame z up with its origin on the floor, and the body's origin the CoG frame? docs/robot.md"
+    out = []
+    if abs(z - stand) > START_HEIGHT_TOL:
+        out.append(f"motion capture: the robot body is at z {z:.2f} m, standing it is {stand:.2f} m ({frame})")
+    if tilt > START_TILT_MAX:
+        out.append(f"motion capture: the robot body leans {tilt:.0f}° from upright, over {START_TILT_MAX:g}° "
+                   f"({frame})")
+    lo, hi = cfg.safety.geofence.min, cfg.safety.geofence.max
+    if not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1]):
+        out.append(f"motion capture: the robot stands at [{x:.2f}, {y:.2f}] m, outside safety.geofence "
+                   f"{list(lo)}..{list(hi)}")
+    return out
 
 
 def _arm(backend: RobotBackend) -> list[str]:

@@ -66,3 +66,33 @@ def test_preflight_opens_the_camera_for_the_calibrations_image_size(tmp_path):
                      + 'camera: {source: "http://127.0.0.1:9/stream.mjpg"}\n')
     stereo, calibration = _camera(load_robot_file(robot))
     assert stereo.size == tuple(calibration.image_size) == (640, 480)
+
+
+@pytest.mark.parametrize(("position", "quaternion", "problem"), [
+    ((0.0, 0.0, None), (0.0, 0.0, 0.0, 1.0), None),  # standing, level, at the origin
+    ((0.0, None, 0.0), (0.7071, 0.0, 0.0, 0.7071), "at z 0.00 m, standing it is"),  # a Y-up frame
+    ((0.0, 0.0, None), (0.2588, 0.0, 0.0, 0.9659), "leans 30° from upright"),
+    ((0.0, 0.0, 1.28), (0.0, 0.0, 0.0, 1.0), "at z 1.28 m"),  # origin a metre below the floor
+    ((4.0, 0.0, None), (0.0, 0.0, 0.0, 1.0), "stands at [4.00, 0.00] m, outside safety.geofence"),
+])
+def test_preflight_refuses_a_motion_capture_frame_the_robot_cannot_be_standing_in(tmp_path, position, quaternion,
+                                                                                  problem):
+    """Landing aims at the standing height above the frame's floor: a Y-up frame (Motive's default), an
+    origin off the floor or a body leaning over is refused before arming."""
+    import numpy as np
+
+    from aerohumanoid.control.params import load_robot_params
+    from aerohumanoid.robot.config import load_robot_file
+    from aerohumanoid.robot.devices import RigidBodyPose
+    from aerohumanoid.robot.preflight import _pose_problems
+
+    robot = tmp_path / "robot.yaml"
+    robot.write_text(GOOD.replace("{l_knee: {id: 7, direction: -1}}", "{}"))
+    stand = 0.28  # the CoG frame's height standing (the log's z of a standing robot)
+    pos = np.array([stand if v is None else v for v in position])
+    problems = _pose_problems(load_robot_file(robot), load_robot_params(),
+                              RigidBodyPose(pos, np.array(quaternion), 0.0))
+    if problem is None:
+        assert problems == []
+    else:
+        assert any(problem in p for p in problems), problems  # a Y-up frame: the height and the lean
