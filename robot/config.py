@@ -267,7 +267,8 @@ class Geofence(_Strict):
 
 
 class Safety(_Strict):
-    """The limits the runner checks and the flight unit enforces (docs/robot.md, "Failsafes")."""
+    """The limits the runner checks and the flight unit enforces, sent to it as parameters at pre-flight
+    (:meth:`params`; docs/robot.md, "Failsafes")."""
 
     battery_min: Float = Field(20.0, gt=0, description="V, no arming below")
     geofence: Geofence = Geofence()
@@ -285,6 +286,26 @@ class Safety(_Strict):
         if self.link_land <= self.link_hold:
             raise ValueError("link_land must be longer than link_hold")
         return self
+
+    def params(self) -> dict[str, float]:
+        """The flight unit's parameters that hold these limits (PARAM_SET at pre-flight, docs/robot.md
+        "Failsafes"): name (at most 16 characters, MAVLink's) → value, SI units."""
+        lo, hi = self.geofence.min, self.geofence.max
+        fence = {f"AH_FENCE_{end}_{a}": float(v) for end, vs in (("MIN", lo), ("MAX", hi))
+                 for a, v in zip("XYZ", vs, strict=True)}
+        return {"AH_LINK_HOLD": self.link_hold, "AH_LINK_LAND": self.link_land, "AH_LAND_SPEED": self.land_speed,
+                "AH_BATT_MIN": self.battery_min, **fence}
+
+    def with_params(self, values: Mapping[str, float]) -> Safety:
+        """These limits with the parameters ``values`` (names of :meth:`params`) changed, checked as the
+        robot file's are; raises ValidationError (or KeyError for a name that is none of them)."""
+        p = {**self.params(), **values}
+        if unknown := set(p) - set(self.params()):
+            raise KeyError(", ".join(sorted(unknown)))
+        return Safety.model_validate({
+            "battery_min": p["AH_BATT_MIN"], "link_hold": p["AH_LINK_HOLD"], "link_land": p["AH_LINK_LAND"],
+            "land_speed": p["AH_LAND_SPEED"], "geofence": {"min": [p[f"AH_FENCE_MIN_{a}"] for a in "XYZ"],
+                                                         "max": [p[f"AH_FENCE_MAX_{a}"] for a in "XYZ"]}})
 
 
 class RobotFile(_Strict):

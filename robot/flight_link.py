@@ -2,7 +2,8 @@
 
 Streams the pose setpoint and the forwarded motion-capture pose every tick; sends commands
 (arm, disarm, mode, clutch, integrator reset, land) as COMMAND_LONG, resent every
-``RESEND`` s until the unit's COMMAND_ACK arrives, so a lossy link delays a command but does not
+``RESEND`` s until the unit's COMMAND_ACK arrives (and the safety limits as PARAM_SET until its
+PARAM_VALUE does), so a lossy link delays a command but does not
 lose it; keeps the unit's latest telemetry. Nothing here blocks except :meth:`wait_heartbeat` and
 :meth:`command_wait` (pre-flight and shutdown).
 """
@@ -79,6 +80,8 @@ class FlightLink:
         self.t0 = time.monotonic()
         self._last_hb = -math.inf
         self._reset_id = 0
+        self.params: dict[str, float] = {}
+        """parameter name → the value the unit last said it holds (PARAM_VALUE)."""
 
     # ---------------------------------------------------------------- receiving
     def poll(self) -> None:
@@ -116,6 +119,8 @@ class FlightLink:
             self.results[m.command] = m.result
             if m.result != mavlink.MAV_RESULT_IN_PROGRESS:
                 self.pending.pop(m.command, None)
+        elif kind == "PARAM_VALUE":
+            self.params[wire.text_of(m.param_id)] = float(m.param_value)
         elif kind == "STATUSTEXT":
             text = m.text if isinstance(m.text, str) else bytes(m.text).decode(errors="replace")
             tm.texts.append(text.rstrip("\x00"))
@@ -214,6 +219,24 @@ class FlightLink:
                 return self.results[command]
             time.sleep(0.005)
         self.pending.pop(command, None)
+        return None
+
+    def set_param(self, name: str, value: float, timeout: float = 2.0) -> float | None:
+        """PARAM_SET ``name`` to ``value``, resent every RESEND s until the unit's PARAM_VALUE for it
+        arrives; the value it then holds (MAVLink's float32), or None with no answer in ``timeout`` s."""
+        self.params.pop(name, None)
+        end, sent = time.monotonic() + timeout, -math.inf
+        while time.monotonic() < end:
+            now = time.monotonic()
+            if now - sent >= RESEND:
+                sent = now
+                self._send(mavlink.MAVLink_param_set_message(self.target, wire.FLIGHT_UNIT_COMPID, name.encode(),
+                                                             value, mavlink.MAV_PARAM_TYPE_REAL32))
+            self.heartbeat(now)
+            self.poll()
+            if name in self.params:
+                return self.params[name]
+            time.sleep(0.005)
         return None
 
     def close(self) -> None:

@@ -94,6 +94,8 @@ def connect(cfg: RobotFile, params: RobotParams, mission: Any) -> RobotBackend:
         if not link.wait_heartbeat(cfg.flight_unit.heartbeat_timeout):
             problems.append(f"flight unit: no HEARTBEAT from system {cfg.flight_unit.system_id} at "
                             f"{cfg.flight_unit.link} within {cfg.flight_unit.heartbeat_timeout:g} s")
+        else:
+            problems += _safety_problems(cfg, link)
         for name, dev in (("servo board", servos), ("motion capture", mocap)):
             try:
                 dev.connect()
@@ -170,6 +172,25 @@ def _mocap_problems(cfg: RobotFile, mocap: MocapSource) -> list[str]:
     lost = [f"{what} (rigid body '{b}')" for b, what in wanted.items()
             if b not in poses or time.monotonic() - poses[b].t >= cfg.mocap.max_age]
     return [f"motion capture: does not track {', '.join(lost)}"]
+
+
+PARAM_TIMEOUT = 2.0
+"""s to wait for the unit's PARAM_VALUE answering one PARAM_SET (resent meanwhile)."""
+
+
+def _safety_problems(cfg: RobotFile, link: FlightLink) -> list[str]:
+    """Give the flight unit the robot file's safety limits (its failsafes act on them: docs/robot.md,
+    "Failsafes"), each a PARAM_SET it must answer with the value (to float32's precision)."""
+    out = []
+    for name, value in cfg.safety.params().items():
+        held = link.set_param(name, value, PARAM_TIMEOUT)
+        if held is None:
+            out.append(f"flight unit: no answer to PARAM_SET {name} within {PARAM_TIMEOUT:g} s (a firmware "
+                       "without the robot file's safety limits keeps its own)")
+            break  # one is enough to say it, and each would wait as long
+        if abs(held - value) > 1e-6 * max(1.0, abs(value)):
+            out.append(f"flight unit: keeps {name} = {held:g}, the robot file's safety section says {value:g}")
+    return out
 
 
 START_HEIGHT_TOL = 0.1

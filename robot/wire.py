@@ -114,3 +114,9 @@ def nan_or(value: float | None) -> float:
 
 def value_or_none(v: float) -> float | None:
     return None if math.isnan(v) else float(v)
+
+
+def text_of(field: str | bytes) -> str:
+    """A MAVLink char[N] field (pymavlink gives str or bytes, NUL-padded) as text."""
+    text = field if isinstance(field, str) else bytes(field).decode(errors="replace")
+    return text.split("\x00", 1)[0]

@@ -11,14 +11,16 @@ import time
 
 import numpy as np
 import pytest
+import yaml
 from sitl_helpers import column, hover_mission, mission_cmd, sitl
 
 pytestmark = pytest.mark.sitl
 
 
-def _hovering_runner(s, tmp_path) -> subprocess.Popen:
-    """``mission run --robot`` of a 30 s hover in a subprocess, returned once it has hovered at 1 m for 1 s."""
-    runner = subprocess.Popen(mission_cmd("run", str(hover_mission(tmp_path, 30)), "--robot", str(s.profile),
+def _hovering_runner(s, tmp_path, robot=None) -> subprocess.Popen:
+    """``mission run --robot`` of a 30 s hover in a subprocess, returned once it has hovered at 1 m for 1 s
+    (``robot``: the robot file, default the SITL's profile)."""
+    runner = subprocess.Popen(mission_cmd("run", str(hover_mission(tmp_path, 30)), "--robot", str(robot or s.profile),
                                           "--report", str(tmp_path / "r.json"), "--log", str(tmp_path / "r.csv")),
                               stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     end = time.monotonic() + 90  # generous: a loaded machine starts Python slowly
@@ -56,15 +58,25 @@ def _down_and_disarmed(rows: list[dict[str, str]], since: float, within: float) 
     assert np.abs(column(rest, "vx", "vy", "vz")).max() < 0.2  # and at rest
 
 
-def test_runner_killed_mid_hover_lands_by_itself(tmp_path):
+def test_runner_killed_mid_hover_lands_by_itself_after_the_robot_files_link_land(tmp_path):
+    """The robot file's link_hold and link_land (0.3 s and 1.2 s, the unit's own defaults being 0.5 s and
+    3 s) reach the unit as parameters at pre-flight: it holds, then lands, on those."""
     with sitl(tmp_path) as s:
-        runner = _hovering_runner(s, tmp_path)
+        doc = yaml.safe_load(s.profile.read_text())
+        doc["safety"] = {**doc.get("safety", {}), "link_hold": 0.3, "link_land": 1.2}
+        robot = tmp_path / "robot-quick.yaml"
+        robot.write_text(yaml.safe_dump(doc))
+        runner = _hovering_runner(s, tmp_path, robot)
         killed = time.monotonic()
         runner.send_signal(signal.SIGKILL)
         runner.wait(5)
         rows = _rows_at_rest(s, killed)
-    modes = [r["flight"] for r in rows if float(r["monotonic"]) > killed]
+    after = [r for r in rows if float(r["monotonic"]) > killed]
+    modes = [r["flight"] for r in after]
     assert "hold" in modes and "land" in modes  # held the position, then landed by itself
+    land = next(float(r["monotonic"]) for r in after if r["flight"] == "land") - killed
+    assert 1.0 < land < 2.0, land  # at the file's 1.2 s of silence (+ the last setpoint's age), not the unit's 3 s
+    assert s.summary()["safety"]["AH_LINK_LAND"] == pytest.approx(1.2)
     _down_and_disarmed(rows, killed, 5.0)
 
 

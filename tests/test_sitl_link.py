@@ -210,3 +210,24 @@ def test_the_head_camera_streams_over_mjpeg(tmp_path):
     w, h = load_calibration().image_size
     assert left.shape == right.shape == (h, w, 3)
     assert left.dtype == np.uint8 and 50 < left.mean() < 250  # a rendered scene, not a blank frame
+
+
+def test_the_unit_takes_sound_safety_parameters_and_answers_the_value_it_holds(tmp_path):
+    """PARAM_SET → PARAM_VALUE (MAVLink's parameter protocol): a sound limit is taken, one that would
+    leave link_land below link_hold is refused (the answer is the value kept), and a name the unit does
+    not have gets no answer, which pre-flight reports as a firmware keeping its own limits."""
+    from aerohumanoid.robot.config import load_robot_file
+    from aerohumanoid.robot.flight_link import FlightLink
+
+    with sitl(tmp_path) as s:
+        link = FlightLink(load_robot_file(s.profile).flight_unit)
+        try:
+            assert link.wait_heartbeat(30)
+            assert link.set_param("AH_LINK_LAND", 2.0) == pytest.approx(2.0)
+            assert link.set_param("AH_LINK_LAND", 0.1) == pytest.approx(2.0)  # under link_hold 0.5: kept
+            assert link.set_param("AH_FENCE_MAX_Z", 1.5) == pytest.approx(1.5)
+            assert link.set_param("AH_NO_SUCH", 1.0, timeout=0.5) is None
+        finally:
+            link.close()
+    assert s.summary()["safety"]["AH_LINK_LAND"] == pytest.approx(2.0)
+    assert s.summary()["safety"]["AH_FENCE_MAX_Z"] == pytest.approx(1.5)

@@ -5,7 +5,8 @@ pose setpoint and the forwarded motion-capture pose, estimates position and velo
 its IMU, and feeds the paper's 100 Hz controller (control/flight.py, the SimRobot's own instance)
 with that estimate. It keeps the failsafes of docs/robot.md, "Failsafes": no setpoint for
 ``link_hold`` s → hold the position where the link was lost; for ``link_land`` s → land and disarm;
-outside the geofence → land; MAV_CMD_NAV_LAND → land now.
+outside the geofence → land; MAV_CMD_NAV_LAND → land now. Those limits are its parameters, which the
+runner sets at pre-flight (PARAM_SET, answered by PARAM_VALUE; not while armed).
 """
 
 from __future__ import annotations
@@ -161,6 +162,34 @@ class Firmware:
             elif kind == "COMMAND_LONG":
                 self.counts["commands"] += 1
                 self._ack(m.command, self._command(m, now))
+            elif kind == "PARAM_SET":
+                self._set_param(wire.text_of(m.param_id), float(m.param_value))
+            elif kind == "PARAM_REQUEST_READ":
+                self._send_param(wire.text_of(m.param_id))
+            elif kind == "PARAM_REQUEST_LIST":
+                for name in self.safety.params():
+                    self._send_param(name)
+
+    def _set_param(self, name: str, value: float) -> None:
+        """A safety limit from the runner (docs/robot.md, "Failsafes"): taken if the limits stay sound
+        (as the robot file's are checked), and answered with the value held either way."""
+        if name not in self.safety.params():
+            return  # not ours: no answer, as a unit without the parameter gives none
+        if self.armed:
+            self._event(f"{name} not changed while armed")
+        else:
+            try:
+                self.safety = self.safety.with_params({name: value})
+            except ValueError as e:  # pydantic's ValidationError is one
+                self._event(f"{name} = {value:g} refused: {str(e).splitlines()[-1][:40]}")
+        self._send_param(name)
+
+    def _send_param(self, name: str) -> None:
+        params = self.safety.params()
+        if name in params:
+            names = list(params)
+            self.server.send(mavlink.MAVLink_param_value_message(
+                name.encode(), params[name], mavlink.MAV_PARAM_TYPE_REAL32, len(names), names.index(name)))
 
     def _command(self, m: Any, now: float) -> int:
         ok, denied = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED

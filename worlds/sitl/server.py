@@ -167,7 +167,7 @@ def serve(opts: SitlOptions) -> int:
         if truth_file:
             truth_file.close()
             summary = {"rejected": mav.rejected, "accepted": mav.accepted, "bad": mav.bad, "sent": mav.sent,
-                       "overruns": overruns, "events": fw.events, "counts": fw.counts,
+                       "overruns": overruns, "events": fw.events, "counts": fw.counts, "safety": fw.safety.params(),
                        "servo_events": channel.events, "servo_commands_dropped": channel.dropped,
                        "camera": None if camera is None else {"snapshots": camera.published, **camera.stats},
                        "objects": _objects(robot), "battery": round(fw.battery, 3), "robot_time": round(robot.time, 3),
