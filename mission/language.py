@@ -84,6 +84,10 @@ class _Checker:
         self.expanded = 0
         """Values inserted by substitution so far (bounded like the file's own)."""
         self.param_pos: dict[str, tuple[int, int]] = {}
+        self.set_by: dict[int, str] = {}
+        """id of a node made by ``${name}`` alone → name, when ``--set`` gave it (its errors say so)."""
+        self.overridden: set[str] = set()
+        """The parameters ``--set`` gave."""
 
     def err(self, where: Node | tuple[int, int] | None, message: str) -> None:
         if where is None:
@@ -94,6 +98,8 @@ class _Checker:
             line, col = where
         if (line, col) in self.refused:
             return  # a node the loader refused (e.g. a Python tag) is reported once, by the loader
+        if isinstance(where, Node) and (name := self.set_by.get(id(where))) is not None:
+            message += f" (the value of --set {name})"
         self.errors.append(MissionError(message, self.file, line, col))
 
     # ---- parameters -----------------------------------------------------------------------
@@ -121,6 +127,8 @@ class _Checker:
                 else:
                     out = from_plain(value, node.line, node.col)
                     self.from_params.add(id(out))
+                    if name in self.overridden:
+                        self.set_by[id(out)] = name
                     return out
             self.bad_refs.add(id(node))
             return node
@@ -188,6 +196,7 @@ class _Checker:
                 self.err(self.param_pos[key], f"--set {key}={shown(raw, 40)[1:-1]}: {problem}")
                 continue
             params[key] = value
+            self.overridden.add(key)
         return params
 
     # ---- pydantic errors back to positions -------------------------------------------------

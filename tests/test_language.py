@@ -527,3 +527,11 @@ def test_a_control_rate_the_controller_cannot_hold_is_refused():
     for rate in ("1e6", "0.001"):
         (err,) = text_errors(f"mission: r\nrobot: {{control: {{rate: {rate}}}}}\nsteps:\n  - wait: {{seconds: 0.1}}\n")
         assert "'control.rate'" in err.message and err.line == 2
+
+
+def test_a_set_value_its_use_refuses_is_an_error_at_the_use_naming_the_set():
+    text = "mission: h\nparams: {h: 1.0}\nsteps:\n  - transform: {to: air, height: '${h}'}\n  - transform: {to: leg}\n"
+    (err,) = text_errors(text, overrides={"h": "abc"})
+    assert (err.line, err.col) == (4, 34) and err.message.endswith("got text 'abc' (the value of --set h)")
+    (err,) = text_errors(text.replace("1.0", "'abc'"))  # the file's own value: no --set to name
+    assert "--set" not in err.message
