@@ -89,6 +89,9 @@ def _parse_sets(pairs: Sequence[str]) -> dict[str, str] | None:
         if not sep or not key.strip():
             _err(f"--set takes KEY=VALUE (got {pair!r})")
             return None
+        if key.strip() in out and out[key.strip()] != value:
+            _err(f"--set {key.strip()} is given twice ({out[key.strip()]!r} and {value!r}): which one?")
+            return None
         out[key.strip()] = value
     return out
 
@@ -222,8 +225,12 @@ def _run_outputs(args: argparse.Namespace, name: str, stamp: str) -> dict[str, s
     report = f"runs/{name}-{stamp}.json" if args.report is None else args.report
     log = f"runs/{name}-{stamp}.csv" if args.log is None else args.log
     outputs = {"--log": log, "--report": report}
+    record = getattr(args, "record", None)
+    if record is not None and getattr(args, "no_record", False):
+        _err("--record and --no-record: give one")
+        return None
     if log and not getattr(args, "no_record", False):  # the MCAP record (docs/recording.md)
-        outputs["--record"] = args.record if getattr(args, "record", None) else str(Path(log).with_suffix(".mcap"))
+        outputs["--record"] = record if record is not None else str(Path(log).with_suffix(".mcap"))
     inputs: dict[str, str | Path] = {"the mission file": args.file}
     if getattr(args, "robot", None):
         inputs["the robot file"] = args.robot

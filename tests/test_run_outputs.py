@@ -131,3 +131,20 @@ def test_mission_test_with_nobody_reading_still_runs_its_scenarios_and_writes_ju
     finally:
         os.close(write)
     assert rc == 0 and 'failures="0"' in (tmp_path / "j.xml").read_text()
+
+
+@pytest.mark.parametrize(("extra", "message"), [
+    (["--record", ""], "--record: the path is empty"),
+    (["--record", "x.mcap", "--no-record"], "--record and --no-record: give one"),
+])
+def test_a_record_option_that_says_nothing_or_two_things_is_refused(tmp_path, mission, capsys, extra, message):
+    assert main(["run", mission, *_outputs(tmp_path), *extra]) == 2
+    assert message in capsys.readouterr().err and not (tmp_path / "log.csv").exists()
+
+
+def test_a_set_given_twice_with_two_values_is_refused(tmp_path, capsys):
+    (tmp_path / "p.yaml").write_text("mission: p\nparams: {s: 0.1}\nsteps:\n  - wait: {seconds: '${s}'}\n")
+    argv = ["run", str(tmp_path / "p.yaml"), *_outputs(tmp_path), "--no-record", "--set", "s=0.1"]
+    assert main([*argv, "--set", "s=0.2"]) == 2
+    assert "--set s is given twice ('0.1' and '0.2')" in capsys.readouterr().err
+    assert main([*argv, "--set", "s=0.1"]) == 0  # the same twice says one thing
