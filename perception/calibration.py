@@ -392,15 +392,25 @@ def read_text_file(path: str | Path, max_bytes: int, what: str) -> str:
         raise CalibrationError(p, [(line, col, f"not UTF-8 text (byte 0x{raw[err.start]:02x})")]) from None
 
 
-def _key_positions(text: str) -> tuple[dict[str, tuple[int, int]], tuple[int, int]]:
-    """(line, col) of each top-level key's value, and of the document, 1-based."""
+def _key_positions(text: str, path: str) -> tuple[dict[str, tuple[int, int]], tuple[int, int]]:
+    """(line, col) of each top-level key's value, and of the document, 1-based. A key given twice is
+    an error at the second (YAML would keep the last: an intrinsic or T silently replaced)."""
     node = compose(text)
     if node is None:
         return {}, (1, 1)
     top = (node.start_mark.line + 1, node.start_mark.column + 1)
     if not isinstance(node, yaml.MappingNode):
         return {}, top
-    return ({str(k.value): (v.start_mark.line + 1, v.start_mark.column + 1) for k, v in node.value}, top)
+    where: dict[str, tuple[int, int]] = {}
+    twice = []
+    for k, v in node.value:
+        key = str(k.value)
+        if key in where:
+            twice.append((k.start_mark.line + 1, k.start_mark.column + 1, f"'{key}' is given twice"))
+        where[key] = (v.start_mark.line + 1, v.start_mark.column + 1)
+    if twice:
+        raise CalibrationError(path, twice)
+    return where, top
 
 
 def load_calibration(path: str | Path | None = None) -> StereoCalibration:
@@ -413,7 +423,7 @@ def load_calibration(path: str | Path | None = None) -> StereoCalibration:
     p = str(path) if path is not None else str(DEFAULT_CALIBRATION)
     text = read_text_file(p, MAX_FILE_BYTES, "calibration")
     try:
-        where, top = _key_positions(text)
+        where, top = _key_positions(text, p)
         data = safe_load(text)
     except yaml.MarkedYAMLError as err:
         mark = err.problem_mark or err.context_mark

@@ -165,3 +165,16 @@ def test_devices_directories_and_huge_files_are_not_read(tmp_path):
     os.mkfifo(fifo)  # opening it would block: it must be refused unopened
     with pytest.raises(CalibrationError, match="not a regular file"):
         load_calibration(fifo)
+
+
+def test_a_key_given_twice_is_an_error_at_the_second(tmp_path):
+    """YAML keeps the last of two: a second T would silently replace the stereo baseline."""
+    from aerohumanoid.perception.calibration import DEFAULT_CALIBRATION, CalibrationError, load_calibration
+
+    text = DEFAULT_CALIBRATION.read_text()
+    line = next(i for i, ln in enumerate(text.splitlines(), 1) if ln.startswith("T:"))
+    f = tmp_path / "twice.yaml"
+    f.write_text(text + "T: [-0.05, 0.0, 0.0]\n")
+    with pytest.raises(CalibrationError) as e:
+        load_calibration(f)
+    assert e.value.problems == [(len(text.splitlines()) + 1, 1, "'T' is given twice")], (line, e.value.problems)
