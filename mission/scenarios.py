@@ -176,14 +176,20 @@ def load_scenarios(path: str | Path) -> ScenarioFile:
             errs.at(root.key_pos(key), f"unknown key '{key}' (known: mission, description, scenarios)")
     mission_file = mission_of(Path(path))
     mnode = root.get("mission")
+    refused = False
     if mnode is not None:
         if mnode.kind != "scalar" or not isinstance(mnode.value, str) or not mnode.value:
             errs.at(mnode, "'mission' is the mission file's path, relative to this file")
+            refused = True
         else:
             mission_file = Path(path).parent / mnode.value
     where = mnode if mnode is not None else (1, 1)
     compiled = None
-    if not mission_file.is_file():
+    if refused:
+        pass  # said above: the default mission file beside it is no second error
+    elif mission_file.exists() and not mission_file.is_file():
+        errs.at(where, f"the mission {mission_file} is not a regular file (a mission is a YAML text file)")
+    elif not mission_file.is_file():
         errs.at(where, f"no mission file {mission_file} to test")
     else:
         try:

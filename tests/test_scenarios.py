@@ -269,3 +269,12 @@ def test_a_blackout_on_a_mission_that_never_looks_is_an_error_before_the_robot_m
     res = run_scenario(sf, sf.scenarios[0])
     assert res.outcome == "error" and res.error is not None and "cannot act on this world" in res.error, res.error
     assert res.robot_time == 0.0
+
+
+def test_a_mission_key_that_is_no_path_or_names_no_file_is_one_error(tmp_path):
+    for value, message in (("5", "'mission' is the mission file's path, relative to this file"),
+                           ("/dev/zero", "the mission /dev/zero is not a regular file")):
+        f = tmp_path / "m.test.yaml"
+        f.write_text(f"mission: {value}\nscenarios:\n  - name: a\n    faults: []\n    expect: {{outcome: succeeded}}\n")
+        errs = errors_of(f)
+        assert len(errs) == 1 and message in errs[0], errs
