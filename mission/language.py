@@ -208,6 +208,9 @@ class _Checker:
             loc = tuple(e["loc"])
             if any(loc[:len(s)] == s for s in skip):
                 continue
+            said = str(e["msg"]).removeprefix("Value error, ")
+            if not loc and any(s and said.startswith(f"'{s[0]}': ") for s in skip):
+                continue  # the model's own check of a field the strict check has refused already
             etype = e["type"]
             extra = etype == "extra_forbidden" and bool(loc)
             target, walked, rest = walk_loc(node, loc[:-1] if extra else loc)

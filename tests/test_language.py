@@ -535,3 +535,10 @@ def test_a_set_value_its_use_refuses_is_an_error_at_the_use_naming_the_set():
     assert (err.line, err.col) == (4, 34) and err.message.endswith("got text 'abc' (the value of --set h)")
     (err,) = text_errors(text.replace("1.0", "'abc'"))  # the file's own value: no --set to name
     assert "--set" not in err.message
+
+
+def test_a_boolean_for_a_number_is_one_error_at_the_value():
+    errs = text_errors("mission: p\nworld: wall\nsteps:\n  - transform: {to: air}\n"
+                       "  - place_on_wall: {marker: true}\n")
+    marker = [e for e in errs if "'marker'" in e.message]
+    assert [(e.line, e.col) for e in marker] == [(5, 29)] and "got a boolean (true)" in marker[0].message
