@@ -23,7 +23,7 @@ import traceback
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 from aerohumanoid.mission.api import apply_values, compile_text, dump_document, read_document, set_path
 from aerohumanoid.mission.errors import MissionInvalid, one_line, shown
@@ -299,11 +299,12 @@ class Sweep:
         todo = [i for i in range(self.runs) if i not in done]
         if on_start:
             on_start(self.runs, len(todo))
-        tasks = list(self.tasks(todo))
-        texts = {t.index: t.text for t in tasks}
+        tasks = _Tasks(self, todo)
+        if todo:
+            tasks[0]  # a key the document cannot take: said now (SweepUsageError), before any run
 
         def got(row: dict[str, Any]) -> None:
-            row["_text"] = texts[row["run"]]
+            row["_text"] = self.task(row["run"]).text
             self.record(row)
             if on_result:
                 on_result(row)
@@ -322,6 +323,27 @@ class Sweep:
             info["session_runs"] = len(rows) - len(done & set(range(self.runs)))
             self.summary = write_outputs(self, rows, info)
         return self.summary
+
+
+class _Tasks(Sequence[Task]):
+    """The tasks of runs ``indices`` of ``sweep``, each made when asked for (a mission text per run:
+    made all at once, 100 000 runs took a minute and their texts' memory before the first started)."""
+
+    def __init__(self, sweep: Sweep, indices: Sequence[int]) -> None:
+        self.sweep, self.indices = sweep, indices
+
+    def __len__(self) -> int:
+        return len(self.indices)
+
+    @overload
+    def __getitem__(self, i: int) -> Task: ...
+    @overload
+    def __getitem__(self, i: slice) -> Sequence[Task]: ...
+
+    def __getitem__(self, i: int | slice) -> Task | Sequence[Task]:
+        if isinstance(i, slice):
+            return _Tasks(self.sweep, self.indices[i])
+        return self.sweep.task(self.indices[i])
 
 
 RECORD_START = b'{"run": '

@@ -17,7 +17,6 @@ import shutil
 import signal
 import tempfile
 import time
-from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from multiprocessing.connection import Connection, wait
@@ -77,10 +76,27 @@ def _context() -> Any:
     return ctx
 
 
+class _Lazy:
+    """The tasks still to send, taken one at a time as they are sent: a ``Sequence`` that makes each
+    task when asked for it (``Sweep.run``'s) is never made whole, so a sweep of many runs starts at once."""
+
+    def __init__(self, tasks: Sequence[Task]) -> None:
+        self._tasks = tasks
+        self._next = 0
+
+    def __len__(self) -> int:
+        return len(self._tasks) - self._next
+
+    def popleft(self) -> Task:
+        task = self._tasks[self._next]
+        self._next += 1
+        return task
+
+
 def run_local(tasks: Sequence[Task], got: Got, *, workers: int, execute_fn: Execute) -> dict[str, Any]:
     """Run ``tasks`` in ``workers`` local processes (one task at a time each); see the module doc."""
     ctx = _context()
-    queue = deque(tasks)
+    queue = _Lazy(tasks)
     pool: list[_Worker] = []
     info: dict[str, Any] = {"backend": "local", "workers": workers, "restarts": 0}
 
@@ -215,7 +231,7 @@ def run_ray(tasks: Sequence[Task], got: Got, *, address: str, pip: bool, execute
 
 
 def _ray_loop(ray: Any, remote: Any, tasks: Sequence[Task], got: Got, cpus: int) -> None:
-    queue = deque(tasks)
+    queue = _Lazy(tasks)
     flying: dict[Any, tuple[Task, float]] = {}
     try:
         while queue or flying:

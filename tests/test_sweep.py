@@ -438,3 +438,26 @@ def test_the_ray_runtime_env_ships_the_code_and_with_pip_the_base_dependencies(t
     assert with_pip["pip"] == base and any(r.startswith("pybullet") for r in base)
     assert not any(r.startswith("ray") for r in with_pip["pip"])  # the node's own Ray, never a second one
     assert set(runtime_env(tmp_path / "b", pip=False)) == {"py_modules"}
+
+
+def test_a_sweep_of_many_runs_makes_each_task_only_when_it_is_sent(tmp_path, monkeypatch):
+    """A task holds its run's mission text: made all at once, 100 000 runs took a minute before the
+    first started. The pool gets them lazily; it is handed the sweep with at most one made."""
+    from aerohumanoid.mission import sweep_pool
+
+    s = Sweep.prepare(write(tmp_path, WAIT), parse_varies(["params.s=uniform(0.1, 0.2)"]), 100_000, seed=1,
+                      out=tmp_path / "o")
+    made = []
+    task = s.task
+    monkeypatch.setattr(s, "task", lambda i: made.append(i) or task(i))
+
+    def pool(tasks, got, *, workers, execute_fn):
+        assert len(tasks) == 100_000 and len(made) <= 1  # nothing made ahead but the check of the first
+        queue = sweep_pool._Lazy(tasks)
+        got({**execute(queue.popleft()), "run": 0})  # one run, then stop
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sweep_pool, "run_local", pool)
+    with pytest.raises(KeyboardInterrupt):
+        s.run(workers=1)
+    assert len(made) <= 3 and [r["run"] for r in read_rows(s.out)] == [0]
