@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import contextlib
 import os
-from typing import Any
 
 from rich.console import Console
 
@@ -21,10 +20,12 @@ class RunConsole(Console):
     def on_broken_pipe(self) -> None:
         self._silence()
 
-    def print(self, *objects: Any, **kwargs: Any) -> None:
+    def _check_buffer(self) -> None:
+        """Where rich writes what print, log, a status spinner and a progress bar render."""
         try:
-            super().print(*objects, **kwargs)
-        except OSError:  # ENOSPC, EIO, ...: rich hands only a broken pipe to on_broken_pipe
+            super()._check_buffer()
+        except OSError:  # ENOSPC, EIO (a closed terminal), ...: rich hands only a broken pipe on
+            del self._buffer[:]
             self._silence()
 
     def _silence(self) -> None:
