@@ -376,10 +376,23 @@ class McapRecorder(FoxglovePublisher):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self.writer: Any = None
-        """The file's writer, opened when the run starts: a run refused before it leaves the path as it was."""
+        """The file's writer, opened by the run's first event (its setup's messages come before its start):
+        a run refused before it has any leaves the path as it was."""
+
+    def _open(self) -> None:
+        if self.writer is None:
+            self.writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=self.context)
+
+    def on_message(self, t: float, text: str) -> None:
+        self._open()
+        super().on_message(t, text)
+
+    def on_state(self, t: float, state: str) -> None:
+        self._open()
+        super().on_state(t, state)
 
     def on_start(self, runner: Runner) -> None:
-        self.writer = foxglove.open_mcap(self.path, allow_overwrite=True, context=self.context)
+        self._open()
         super().on_start(runner)
         from aerohumanoid.control.urdf import robot_urdf
 
@@ -388,6 +401,7 @@ class McapRecorder(FoxglovePublisher):
                            data=robot_urdf(self.backend.model).encode())
 
     def on_end(self, report: dict[str, Any]) -> None:
+        self._open()  # a run that failed before it started (setup, arming) still has its record
         super().on_end(report)
         report["record"] = str(self.path)
         self.writer.write_metadata("run", {k: str(report.get(k)) for k in (
