@@ -8,8 +8,7 @@ from its name. docs/architecture.md ("The tick") describes the loop: each contro
 behaviour is stepped (``start`` once when its step is entered, ``step`` → Outcome | None,
 ``finish`` when it ends; ``setup`` once per run, before anything moves and before a backend with a
 ``begin`` (the robot) arms), then ``backend.step()``, then one log row, which the log, the metrics and
-the observers all get or none of them get.
-Timeouts are measured in robot time (``backend.time``) and do not count paused time.
+the observers all get or none of them get. Timeouts are in robot time and do not count paused time.
 
 Ctrl-C, SIGTERM and SIGHUP abort the active step and run the fallback; a second one skips the rest
 of the fallback. A behaviour that raises, or returns an outcome it does not declare, ends its step
@@ -148,6 +147,7 @@ class Runner:
                     release()  # a Ctrl-C the CLI held back since it built the runner lands here
                     if self.log is None and self.log_path is not None:
                         self.log = LogWriter(self.log_path)
+                        self.log.begin()  # the run starts: its log replaces an earlier one now
                     if status:
                         status.start()
                     self._begin()
@@ -173,7 +173,7 @@ class Runner:
 
     def _close_outputs(self, status: Any) -> None:
         if status:
-            status.stop()
+            status.stop()  # its last frame goes through the console, which a dead terminal only silences
         if self.log is not None:
             self.log.close()  # idempotent
 

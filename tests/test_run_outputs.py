@@ -148,3 +148,86 @@ def test_a_set_given_twice_with_two_values_is_refused(tmp_path, capsys):
     assert main([*argv, "--set", "s=0.2"]) == 2
     assert "--set s is given twice ('0.1' and '0.2')" in capsys.readouterr().err
     assert main([*argv, "--set", "s=0.1"]) == 0  # the same twice says one thing
+
+
+@pytest.fixture
+def failing_setup(monkeypatch):
+    """The stub robot's ``script`` behaviour, with a setup that raises: the run fails before it starts."""
+    import stub_robot
+
+    stub_robot.reset()
+
+    def setup(self, ctx):
+        ctx.say("looking for the design")
+        raise RuntimeError("no design")
+
+    monkeypatch.setattr(stub_robot.Script, "setup", setup)
+    return "mission: a\nsteps:\n  - script: {ticks: 3}\n"
+
+
+def _failing_run(tmp_path, text, **kw):
+    import io
+
+    from rich.console import Console
+    from stub_robot import TEST_BEHAVIORS, StubRobot
+
+    from aerohumanoid.mission.compiler import compile_mission
+    from aerohumanoid.mission.language import load_mission
+    from aerohumanoid.mission.runner import Runner
+
+    compiled = compile_mission(load_mission("t.yaml", text=text, behaviors=TEST_BEHAVIORS))
+    return Runner(compiled, StubRobot(), report_path=tmp_path / "report.json", console=Console(file=io.StringIO()),
+                  **kw).run()
+
+
+def test_a_run_whose_setup_fails_leaves_no_earlier_log_as_its_own(tmp_path, failing_setup):
+    """The runner's own log (mission test --out, the Python API) is emptied when the run starts, not
+    at its first row: a run with no rows left the earlier run's, which its report named."""
+    _earlier(tmp_path)
+    result = _failing_run(tmp_path, failing_setup, log_path=tmp_path / "log.csv")
+    assert result.outcome == "failed" and "no design" in result.report["error"]
+    assert "an earlier run" not in (tmp_path / "log.csv").read_text()
+
+
+@pytest.mark.parametrize("kind", ["in process", "record process"])
+def test_a_run_whose_setup_fails_has_its_own_record_with_its_messages(tmp_path, failing_setup, kind):
+    """The record opens at the run's first event, its setup's messages included: it is never an earlier
+    run's file under this run's report, and a setup that says something is in the record."""
+    from mcap.reader import make_reader
+
+    from aerohumanoid.mission.record import McapRecorder
+    from aerohumanoid.mission.record_process import RecordProcess
+
+    paths = _earlier(tmp_path)
+    record = McapRecorder(paths["log.mcap"]) if kind == "in process" else RecordProcess(paths["log.mcap"])
+    result = _failing_run(tmp_path, failing_setup, observers=[record])
+    assert result.report["record"] == str(paths["log.mcap"])
+    with open(paths["log.mcap"], "rb") as f:
+        reader = make_reader(f)
+        topics = {c.topic for _, c, _ in reader.iter_messages()}
+        f.seek(0)
+        attached = {a.name for a in make_reader(f).iter_attachments()}
+    assert "/mission/log" in topics and "report.json" in attached
+
+
+def test_a_terminal_closed_under_a_spinner_silences_the_console(tmp_path):
+    """rich's status spinner writes from its own thread and at stop, not through print: a terminal
+    gone away (EIO) there ended Runner.run before its report."""
+    import os
+    import pty
+    import time
+
+    from aerohumanoid.mission.console import RunConsole
+
+    master, slave = pty.openpty()
+    with os.fdopen(slave, "w") as tty:
+        console = RunConsole(file=tty, force_terminal=True)
+        status = console.status("running")
+        status.start()
+        time.sleep(0.2)
+        os.read(master, 65536)
+        os.close(master)  # the terminal goes away
+        time.sleep(0.3)  # the spinner writes into it meanwhile
+        status.stop()  # would raise OSError: [Errno 5]
+        assert console.quiet
+        console.print("after")  # and a silenced console says nothing more, without raising
