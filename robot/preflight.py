@@ -119,8 +119,8 @@ def connect(cfg: RobotFile, params: RobotParams, mission: Any) -> RobotBackend:
         if servos in opened:
             problems += _servo_problems(cfg, params, servos)
         if mocap in opened:
-            problems += (_mocap_problems(cfg, mocap)
-                         or _pose_problems(cfg, params, mocap.poses()[cfg.mocap.robot_body]))
+            lost, poses = _mocap_problems(cfg, mocap)
+            problems += lost or _pose_problems(cfg, params, poses[cfg.mocap.robot_body])
         tm = link.tm
         if tm.battery is not None and tm.battery < cfg.safety.battery_min:
             problems.append(f"battery: {tm.battery:.2f} V is below safety.battery_min {cfg.safety.battery_min:g} V")
@@ -159,7 +159,9 @@ def _servo_problems(cfg: RobotFile, params: RobotParams, servos: ServoBus) -> li
     return out
 
 
-def _mocap_problems(cfg: RobotFile, mocap: MocapSource) -> list[str]:
+def _mocap_problems(cfg: RobotFile, mocap: MocapSource) -> tuple[list[str], dict[str, Any]]:
+    """What motion capture does not track of the robot and the file's objects, and the poses checked
+    (the robot's pose check takes these: a later frame may lack a body)."""
     wanted = {cfg.mocap.robot_body: "the robot",
               **{o.body: f"object '{name}'" for name, o in cfg.mocap.objects.items()}}
     end = time.monotonic() + 0.5
@@ -167,11 +169,11 @@ def _mocap_problems(cfg: RobotFile, mocap: MocapSource) -> list[str]:
     while time.monotonic() < end:
         poses = mocap.poses()
         if all(b in poses and time.monotonic() - poses[b].t < cfg.mocap.max_age for b in wanted):
-            return []
+            return [], poses
         time.sleep(0.02)
     lost = [f"{what} (rigid body '{b}')" for b, what in wanted.items()
             if b not in poses or time.monotonic() - poses[b].t >= cfg.mocap.max_age]
-    return [f"motion capture: does not track {', '.join(lost)}"]
+    return [f"motion capture: does not track {', '.join(lost)}"], poses
 
 
 PARAM_TIMEOUT = 2.0
@@ -180,17 +182,26 @@ PARAM_TIMEOUT = 2.0
 
 def _safety_problems(cfg: RobotFile, link: FlightLink) -> list[str]:
     """Give the flight unit the robot file's safety limits (its failsafes act on them: docs/robot.md,
-    "Failsafes"), each a PARAM_SET it must answer with the value (to float32's precision)."""
-    out = []
-    for name, value in cfg.safety.params().items():
-        held = link.set_param(name, value, PARAM_TIMEOUT)
-        if held is None:
-            out.append(f"flight unit: no answer to PARAM_SET {name} within {PARAM_TIMEOUT:g} s (a firmware "
-                       "without the robot file's safety limits keeps its own)")
-            break  # one is enough to say it, and each would wait as long
-        if abs(held - value) > 1e-6 * max(1.0, abs(value)):
-            out.append(f"flight unit: keeps {name} = {held:g}, the robot file's safety section says {value:g}")
-    return out
+    "Failsafes"), each a PARAM_SET it must answer with the value (to float32's precision). The unit
+    checks each against the others it holds (link_land above link_hold, the fence's min below its
+    max), so one refused now may be taken once another has moved: the refused are sent again while
+    that makes progress."""
+    want = cfg.safety.params()
+    pending, kept = dict(want), {}
+    while pending:
+        kept = {}
+        for name, value in pending.items():
+            held = link.set_param(name, value, PARAM_TIMEOUT)
+            if held is None:
+                return [f"flight unit: no answer to PARAM_SET {name} within {PARAM_TIMEOUT:g} s (a firmware "
+                        "without the robot file's safety limits keeps its own)"]
+            if abs(held - value) > 1e-6 * max(1.0, abs(value)):
+                kept[name] = held
+        if len(kept) == len(pending):
+            break  # no progress: these stay refused
+        pending = {name: want[name] for name in kept}
+    return [f"flight unit: keeps {name} = {held:g}, the robot file's safety section says {want[name]:g}"
+            for name, held in kept.items()]
 
 
 START_HEIGHT_TOL = 0.1

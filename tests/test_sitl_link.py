@@ -227,7 +227,16 @@ def test_the_unit_takes_sound_safety_parameters_and_answers_the_value_it_holds(t
             assert link.set_param("AH_LINK_LAND", 0.1) == pytest.approx(2.0)  # under link_hold 0.5: kept
             assert link.set_param("AH_FENCE_MAX_Z", 1.5) == pytest.approx(1.5)
             assert link.set_param("AH_NO_SUCH", 1.0, timeout=0.5) is None
+            # a file whose link_hold is past the unit's link_land, and whose fence starts past the unit's
+            # end: each sound, each refused alone at first; pre-flight sends them again as others move
+            from aerohumanoid.robot.preflight import _safety_problems
+
+            doc = yaml.safe_load(s.profile.read_text())
+            doc["safety"] = {"link_hold": 4.0, "link_land": 6.0, "geofence": {"min": [3.5, -3, 0], "max": [8, 3, 2.5]}}
+            moved = tmp_path / "robot-moved.yaml"
+            moved.write_text(yaml.safe_dump(doc))
+            assert _safety_problems(load_robot_file(moved), link) == []
         finally:
             link.close()
-    assert s.summary()["safety"]["AH_LINK_LAND"] == pytest.approx(2.0)
-    assert s.summary()["safety"]["AH_FENCE_MAX_Z"] == pytest.approx(1.5)
+    assert s.summary()["safety"]["AH_LINK_LAND"] == pytest.approx(6.0)
+    assert s.summary()["safety"]["AH_FENCE_MIN_X"] == pytest.approx(3.5)
