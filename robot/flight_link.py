@@ -82,6 +82,13 @@ class FlightLink:
         self._reset_id = 0
         self.params: dict[str, float] = {}
         """parameter name → the value the unit last said it holds (PARAM_VALUE)."""
+        self.bad_signatures = 0
+        """Messages refused for their signature (with a key: unsigned, or another key's)."""
+
+    @property
+    def signed_heard(self) -> int:
+        """Signed messages received (counted whether or not this link has a key to check them with)."""
+        return int(self.mav.signing.sig_count)
 
     # ---------------------------------------------------------------- receiving
     def poll(self) -> None:
@@ -90,6 +97,10 @@ class FlightLink:
             m = self.conn.recv_match(blocking=False)
             if m is None:
                 return
+            if m.get_type() == "BAD_DATA":
+                if "signature" in str(getattr(m, "reason", "")).lower():
+                    self.bad_signatures += 1  # unsigned, or signed with another key (pre-flight says so)
+                continue
             if m.get_srcSystem() != self.target:
                 continue
             self.received += 1

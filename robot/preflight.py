@@ -92,8 +92,13 @@ def connect(cfg: RobotFile, params: RobotParams, mission: Any) -> RobotBackend:
     try:
         servos, mocap = _devices(cfg)  # a driver's constructor that raises must not leave the link open
         if not link.wait_heartbeat(cfg.flight_unit.heartbeat_timeout):
+            why = (": its messages fail the signature check (the robot file's signing_key is not the unit's, or the "
+                   "unit does not sign)" if cfg.flight_unit.signing_key and link.bad_signatures else "")
             problems.append(f"flight unit: no HEARTBEAT from system {cfg.flight_unit.system_id} at "
-                            f"{cfg.flight_unit.link} within {cfg.flight_unit.heartbeat_timeout:g} s")
+                            f"{cfg.flight_unit.link} within {cfg.flight_unit.heartbeat_timeout:g} s{why}")
+        elif not cfg.flight_unit.signing_key and link.signed_heard:
+            problems.append("flight unit: it signs its messages (MAVLink 2 signing), so it obeys only signed "
+                            "commands, and the robot file has no flight_unit.signing_key")
         else:
             problems += _safety_problems(cfg, link)
         for name, dev in (("servo board", servos), ("motion capture", mocap)):
