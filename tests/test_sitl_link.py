@@ -242,26 +242,24 @@ def test_the_unit_takes_sound_safety_parameters_and_answers_the_value_it_holds(t
     assert s.summary()["safety"]["AH_FENCE_MIN_X"] == pytest.approx(3.5)
 
 
+def _run_with_unit(s, tmp_path: Path, name: str, change) -> int:
+    """``mission run --robot`` of a short hover against SITL ``s``, with its profile changed by ``change``."""
+    doc = yaml.safe_load(s.profile.read_text())
+    change(doc["flight_unit"])
+    robot = tmp_path / f"robot-{name}.yaml"
+    robot.write_text(yaml.safe_dump(doc))
+    return main(["run", str(hover_mission(tmp_path)), "--robot", str(robot), "--report", str(tmp_path / "r.json"),
+                 "--log", str(tmp_path / "r.csv")])
+
+
 def test_a_signing_key_on_one_side_only_is_said_at_pre_flight(tmp_path, capsys):
     """The unit signs and the robot file has no key: its commands would be ignored (it said 'no answer to
     PARAM_SET'); the robot file has a key and the unit does not sign: nothing it sends is heard."""
     with sitl(tmp_path, "--signing-key", KEY) as s:
-        doc = yaml.safe_load(s.profile.read_text())
-        doc["flight_unit"].pop("signing_key")
-        unsigned = tmp_path / "robot-unsigned.yaml"
-        unsigned.write_text(yaml.safe_dump(doc))
-        rc = main(["run", str(hover_mission(tmp_path)), "--robot", str(unsigned), "--report",
-                   str(tmp_path / "r.json"), "--log", str(tmp_path / "r.csv")])
-    assert rc == 2
+        assert _run_with_unit(s, tmp_path, "unsigned", lambda fu: fu.pop("signing_key")) == 2
     assert "it signs its messages (MAVLink 2 signing)" in capsys.readouterr().err
     (tmp_path / "b").mkdir()
     with sitl(tmp_path / "b") as s:  # a folder of its own: a new profile, not the first SITL's
-        doc = yaml.safe_load(s.profile.read_text())
-        doc["flight_unit"].update(signing_key=KEY, heartbeat_timeout=1.0)
-        signed = tmp_path / "robot-signed.yaml"
-        signed.write_text(yaml.safe_dump(doc))
-        rc = main(["run", str(hover_mission(tmp_path)), "--robot", str(signed), "--report",
-                   str(tmp_path / "r.json"), "--log", str(tmp_path / "r.csv")])
-    assert rc == 2
+        assert _run_with_unit(s, tmp_path, "signed", lambda fu: fu.update(signing_key=KEY, heartbeat_timeout=1.0)) == 2
     assert "its messages fail the signature check" in capsys.readouterr().err
     assert all(r["armed"] == "0" for r in s.rows())
