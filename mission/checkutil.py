@@ -75,8 +75,8 @@ def fields_at(model: type[BaseModel] | None, loc: tuple[Any, ...]) -> list[str]:
     return list(model.model_fields) if model else []
 
 
-def read_text(path: str | Path, kind: str = "a mission is a YAML text file") -> str:
-    """The text of a mission file (or what ``kind`` says): a regular file of at most MAX_FILE_BYTES in
+def read_text(path: str | Path, kind: str = "a mission is a YAML text file", limit: int = MAX_FILE_BYTES) -> str:
+    """The text of a mission file (or what ``kind`` says): a regular file of at most ``limit`` bytes in
     UTF-8, or :class:`MissionInvalid` saying where it is not. A device or a pipe is refused before it
     is opened: ``/dev/zero`` would be read without end, a FIFO would wait for a writer."""
     file, f = str(path), Path(path)
@@ -84,12 +84,11 @@ def read_text(path: str | Path, kind: str = "a mission is a YAML text file") -> 
         if f.exists() and not f.is_file():
             raise MissionInvalid([MissionError(f"not a regular file ({kind})", file)])
         with open(f, "rb") as stream:
-            data = stream.read(MAX_FILE_BYTES + 1)
+            data = stream.read(limit + 1)
     except OSError as e:
         raise MissionInvalid([MissionError(f"cannot read the file: {e.strerror or e}", file)]) from None
-    if len(data) > MAX_FILE_BYTES:
-        raise MissionInvalid([MissionError(f"the file is larger than {MAX_FILE_BYTES // 1024} KiB ({kind})",
-                                           file)])
+    if len(data) > limit:
+        raise MissionInvalid([MissionError(f"the file is larger than {limit // 1024} KiB ({kind})", file)])
     try:
         return data.decode("utf-8")
     except UnicodeDecodeError as e:

@@ -42,6 +42,11 @@ class RunArgs:
         report[SECTION] = self.section
 
 
+REPORT_MAX_BYTES = 64 << 20
+"""The largest report --replay reads: a report holds every step's record and message, so a long run's
+is larger than a mission file may be (1 MiB), but not without bound."""
+
+
 def _err(message: str) -> None:
     print(f"mission: error: {message}", file=sys.stderr)
 
@@ -57,7 +62,7 @@ def apply(args: argparse.Namespace) -> int | None:
         _err("--replay takes the mission file, --seed and --set from the report: give none of them")
         return 2
     try:
-        report = json.loads(read_text(path, "a run's report is a JSON file"))
+        report = json.loads(read_text(path, "a run's report is a JSON file", REPORT_MAX_BYTES))
     except MissionInvalid as e:
         print(e, file=sys.stderr)
         return 2

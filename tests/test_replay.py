@@ -96,3 +96,14 @@ def test_a_report_that_is_a_device_a_pipe_or_damaged_is_refused_without_reading_
     deep.write_text("[" * 100000 + "]" * 100000, encoding="utf-8")
     assert main(["run", "--replay", str(deep)]) == 2
     assert "not a run's report (RecursionError" in capsys.readouterr().err
+
+
+def test_a_long_runs_report_of_megabytes_is_replayed(tmp_path, first):
+    """A report holds every step's record and message: a long run's may pass the 1 MiB a mission file
+    may have, and is still a report."""
+    _, _, report = first
+    data = json.loads(report.read_text())
+    data["messages"] = [{"t": 0.0, "message": "x" * 1000}] * 2000  # 2 MB
+    report.write_text(json.dumps(data), encoding="utf-8")
+    rc, _, _ = _run(tmp_path, "big", "--replay", str(report))
+    assert rc == 0
