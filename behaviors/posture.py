@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 
 from aerohumanoid.behaviors.base import Context
+from aerohumanoid.control import clutch
 from aerohumanoid.control.clutch import ClutchChoice, cached_clutch_choice
 
 POSTURE_SPEED = 1.0
@@ -38,8 +39,7 @@ def design_problem(ctx: Context, modes: Iterable[str]) -> str | None:
 
 def standing_height(ctx: Context) -> float:
     """m, height of the CoG frame above the floor when standing level on the feet (leg posture)."""
-    model = ctx.robot.model
-    return float(-model.sole_corners(mode_clutch(ctx, "leg").posture)[:, 2].min())
+    return clutch.standing_height(ctx.robot.model)
 
 
 def servo_targets(ctx: Context, q: dict[str, float]) -> dict[str, float]:

@@ -408,6 +408,11 @@ def cached_clutch_choice(model: RobotModel, mode: Mode | str) -> ClutchChoice:
     return choices[mode]
 
 
+def standing_height(model: RobotModel) -> float:
+    """m, height of the CoG frame above the floor when standing level on the feet (the leg posture)."""
+    return float(-model.sole_corners(cached_clutch_choice(model, Mode.LEG).posture)[:, 2].min())
+
+
 def cached_clutch_design(model: RobotModel) -> dict[Mode, ClutchChoice]:
     """Every mode's :func:`cached_clutch_choice`."""
     return {mode: cached_clutch_choice(model, mode) for mode in MODES}
@@ -416,6 +421,7 @@ def cached_clutch_design(model: RobotModel) -> dict[Mode, ClutchChoice]:
 __all__ = [
     "DEFAULT_POINTS", "DEFAULT_TOE_UP", "LEG_JOINTS", "MODES", "WHEEL_SOLE_CLEARANCE", "WHEEL_TOLERANCE",
     "ClutchChoice", "Mode", "Stance", "as_mode", "cached_clutch_choice", "cached_clutch_design", "choose_clutch",
+    "standing_height",
     "clutch_design", "contact_segment", "convex_hull", "evaluate", "flat_posture", "joint_room", "leg_length",
     "level_base", "lowest_points", "mode_posture", "path_room", "segment_band", "signed_distance", "sole_clearance",
     "torso_pitch",

@@ -221,11 +221,10 @@ def _pose_problems(cfg: RobotFile, params: RobotParams, pose: Any) -> list[str]:
     on the floor at the model's standing height, upright, inside the geofence (docs/robot.md: the
     frame is x forward, y left, z up, its origin on the floor; the robot body's frame is the CoG
     frame). Landing aims at the standing height as a height above the floor."""
-    from aerohumanoid.control.clutch import cached_clutch_choice
+    from aerohumanoid.control.clutch import standing_height
     from aerohumanoid.control.model import build_model
 
-    model = build_model(params)
-    stand = float(-model.sole_corners(cached_clutch_choice(model, "leg").posture)[:, 2].min())
+    stand = standing_height(build_model(params))
     (x, y, z), (qx, qy, _, _) = (float(v) for v in pose.position), (float(v) for v in pose.quaternion)
     tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))))
     frame = "is the frame z up with its origin on the floor, and the body's origin the CoG frame? docs/robot.md"
@@ -235,10 +234,10 @@ def _pose_problems(cfg: RobotFile, params: RobotParams, pose: Any) -> list[str]:
     if tilt > START_TILT_MAX:
         out.append(f"motion capture: the robot body leans {tilt:.0f}° from upright, over {START_TILT_MAX:g}° "
                    f"({frame})")
-    lo, hi = cfg.safety.geofence.min, cfg.safety.geofence.max
-    if not (lo[0] <= x <= hi[0] and lo[1] <= y <= hi[1]):
+    fence = cfg.safety.geofence
+    if not fence.contains((x, y)):
         out.append(f"motion capture: the robot stands at [{x:.2f}, {y:.2f}] m, outside safety.geofence "
-                   f"{list(lo)}..{list(hi)}")
+                   f"{list(fence.min)}..{list(fence.max)}")
     return out
 
 
