@@ -173,7 +173,7 @@ class RobotBackend:
         if setpoint.mode is FlightMode.POSE:
             g = self.cfg.safety.geofence
             p = setpoint.position
-            if not all(lo <= float(v) <= hi for v, lo, hi in zip(p, g.min, g.max, strict=True)):
+            if not g.contains(p):
                 raise ValueError(f"setpoint {np.round(p, 2).tolist()} m is outside the geofence "
                                  f"{list(g.min)}–{list(g.max)} (robot file, safety.geofence)")
         self.setpoint = setpoint

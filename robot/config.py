@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -265,6 +265,10 @@ class Geofence(_Strict):
             raise ValueError(f"geofence min {self.min} must be below max {self.max} on every axis")
         return self
 
+    def contains(self, point: Sequence[float]) -> bool:
+        """Whether ``point`` is inside, bounds included: (x, y, z), or (x, y) for the ground plan."""
+        return all(lo <= float(v) <= hi for v, lo, hi in zip(point, self.min, self.max, strict=False))
+
 
 class Safety(_Strict):
     """The limits the runner checks and the flight unit enforces, sent to it as parameters at pre-flight
@@ -299,8 +303,9 @@ class Safety(_Strict):
     def with_params(self, values: Mapping[str, float]) -> Safety:
         """These limits with the parameters ``values`` (names of :meth:`params`) changed, checked as the
         robot file's are; raises ValidationError (or KeyError for a name that is none of them)."""
-        p = {**self.params(), **values}
-        if unknown := set(p) - set(self.params()):
+        current = self.params()
+        p = {**current, **values}
+        if unknown := set(p) - set(current):
             raise KeyError(", ".join(sorted(unknown)))
         return Safety.model_validate({
             "battery_min": p["AH_BATT_MIN"], "link_hold": p["AH_LINK_HOLD"], "link_land": p["AH_LINK_LAND"],

@@ -34,19 +34,16 @@ def mission_robot_errors(cfg: RobotFile, mission: Mission) -> list[MissionError]
                                 f"them (with --robot only {', '.join(sorted(ROBOT_OVERRIDES))} holds)",
                                 mission.file, *mission.robot_at))
 
-    def outside(point: tuple[float, ...]) -> bool:
-        return any(not a <= v <= b for v, a, b in zip(point, lo, hi, strict=False))
-
     for step in mission.walk():
         a = step.args
         if a is None:
             continue
         problem = None
-        if step.key == "fly" and outside(a.to):
+        if step.key == "fly" and not fence.contains(a.to):
             problem = f"fly: {list(a.to)} is outside the geofence ({where})"
         elif step.key == "transform" and a.to == "air" and not lo[2] <= a.height <= hi[2]:
             problem = f"transform: a takeoff to {a.height:g} m is outside the geofence's heights ({where})"
-        elif step.key == "drive" and a.to is not None and outside(a.to):
+        elif step.key == "drive" and a.to is not None and not fence.contains(a.to):
             problem = f"drive: {list(a.to)} is outside the geofence ({where})"
         elif step.key == "pick" and a.object not in cfg.mocap.objects:
             known = ", ".join(sorted(cfg.mocap.objects)) or "none"

@@ -268,10 +268,6 @@ class Firmware:
         self._land_from = (est.position.copy(), float(self.robot.state().rpy[2]), now)
         self._landed_for = 0.0
 
-    def _inside_fence(self, p: np.ndarray) -> bool:
-        g = self.safety.geofence
-        return all(lo <= v <= hi for v, lo, hi in zip(p, g.min, g.max, strict=True))
-
     def before_step(self, now: float) -> None:
         """Failsafes, then the setpoint the controller gets this tick (SimRobot.setpoint)."""
         dt = self.robot.dt
@@ -284,7 +280,7 @@ class Firmware:
         if self.armed and self.flight in (wire.FLIGHT_POSE, wire.FLIGHT_HOLD):
             if age > s.link_land:
                 self._start_land(f"no setpoint for {s.link_land:g} s", now)
-            elif not self._inside_fence(self.estimator.position):
+            elif not s.geofence.contains(self.estimator.position):
                 self._start_land("outside the geofence", now)
             elif age > s.link_hold and self.flight == wire.FLIGHT_POSE:
                 self._event(f"holding position: no setpoint for {s.link_hold:g} s")
