@@ -106,12 +106,11 @@ class LogWriter:
         """Write the buffered rows; on failure stop logging and keep the reason in ``error``."""
         if self._fd is None:
             return
-        if not self._begun:
-            if not self._buffer.tell():
-                return
-            self.begin()
-            if self._fd is None:
-                return
+        if not self._begun and not self._buffer.tell():
+            return  # nothing to write, and the run has not started: an earlier log stays as it was
+        self.begin()  # idempotent
+        if self._fd is None:
+            return
         data = self._buffer.getvalue().encode("utf-8")
         self._buffer.seek(0)
         self._buffer.truncate()
