@@ -2,7 +2,10 @@
 
 from __future__ import annotations
 
+import os
+import warnings
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -42,18 +45,95 @@ def _design_cache(tmp_path_factory: pytest.TempPathFactory) -> object:
 
 # ---- running the suite in parallel (pytest-xdist; docs/testing.md, "Running the suite") -------------
 
-REALTIME_GROUP = "realtime"
-"""The xdist group of the tests marked ``sitl`` or ``realtime`` (they run in real time, or start many
-processes of their own): one worker runs them one after another, so that two of them never share the
-machine; the other workers run the rest beside them."""
+REALTIME_GROUPS = {"realtime-missions": ("test_sitl_missions", "test_sweep_ray"), "realtime-link": ()}
+"""The xdist groups of the tests marked ``sitl`` or ``realtime`` (they run in real time, or start many
+processes of their own), by test module; a module not listed goes in the group listed with none. Each
+group's worker runs it one test after another, at the machine's normal priority; every other test runs
+below them (:func:`lower_priority`, :func:`pytest_runtest_setup`), in the workers beside. The long
+missions over the wire and the Ray sweep (87 s on a quiet machine) in one, the link's and the
+failsafes' tests (71 s) in the other."""
+
+NICE = 19
+"""Where the OS has no SCHED_IDLE: the niceness of a worker once it runs a test that is not real-time."""
+
+
+def lower_priority() -> str:
+    """Put this process (and what it starts) below every normal one: Linux's SCHED_IDLE policy, whose
+    weight is a fifth of niceness 19's, and which a normal task that wakes (a SITL's tick, a runner's)
+    preempts at once; elsewhere niceness NICE. Returns which. For good: an unprivileged process cannot
+    go back."""
+    if hasattr(os, "sched_setscheduler") and hasattr(os, "SCHED_IDLE"):
+        try:
+            os.sched_setscheduler(0, os.SCHED_IDLE, os.sched_param(0))
+            return "SCHED_IDLE"
+        except OSError:
+            pass
+    os.nice(NICE)
+    return f"niceness {NICE}"
+
+
+_DEFAULT_REALTIME_GROUP = next(g for g, modules in REALTIME_GROUPS.items() if not modules)
+
+
+def realtime_group(item: pytest.Item) -> str | None:
+    """The real-time group of a test, None for one that is not marked ``sitl`` or ``realtime``."""
+    if not any(item.get_closest_marker(m) is not None for m in ("sitl", "realtime")):
+        return None
+    module = item.path.stem
+    return next((g for g, modules in REALTIME_GROUPS.items() if module in modules), _DEFAULT_REALTIME_GROUP)
 
 
 @pytest.hookimpl(tryfirst=True)  # before xdist reads the groups
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
-        if any(item.get_closest_marker(m) is not None for m in ("sitl", "realtime")):
+        if (group := realtime_group(item)) is not None:
             assert item.get_closest_marker("xdist_group") is None, f"{item.nodeid}: in two xdist groups"
-            item.add_marker(pytest.mark.xdist_group(REALTIME_GROUP))
+            item.add_marker(pytest.mark.xdist_group(group))
+
+
+def pytest_xdist_auto_num_workers(config: pytest.Config) -> int | None:
+    """``-n auto``: a worker per core for the CPU-bound tests, and one more for each real-time group, whose
+    tests mostly wait on the wall clock (PYTEST_XDIST_AUTO_NUM_WORKERS still overrides it)."""
+    if os.environ.get("PYTEST_XDIST_AUTO_NUM_WORKERS"):
+        return None  # xdist's own reading of it
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+    return cores + len(REALTIME_GROUPS)
+
+
+@pytest.hookimpl(tryfirst=True)  # before xdist's own
+def pytest_xdist_make_scheduler(config: pytest.Config, log: Any) -> Any:
+    """``--dist loadgroup`` (pyproject's addopts), with the real-time groups handed out before any other
+    test, so that their workers run them at the normal priority (:func:`pytest_runtest_setup`)."""
+    if config.getvalue("dist") != "loadgroup":
+        return None
+    from xdist.scheduler import LoadGroupScheduling
+
+    class RealtimeFirst(LoadGroupScheduling):
+        def _assign_work_unit(self, node: Any) -> None:
+            for group in REALTIME_GROUPS:
+                if group in self.workqueue:
+                    self.workqueue.move_to_end(group, last=False)
+            super()._assign_work_unit(node)
+
+    return RealtimeFirst(config, log)
+
+
+_LOWERED: list[str] = []
+
+
+def pytest_runtest_setup(item: pytest.Item) -> None:
+    """An xdist worker lowers its priority (:func:`lower_priority`) before its first test that is not
+    real-time, for good. xdist hands out the real-time groups first (:func:`pytest_xdist_make_scheduler`),
+    so their workers run them before anything else; a real-time test that comes to a worker already
+    lowered is warned about, for its deadlines are then at risk."""
+    if os.environ.get("PYTEST_XDIST_WORKER") is None or not hasattr(os, "nice"):
+        return  # one process (-n 0): nothing beside it to make way for
+    if realtime_group(item) is None:
+        if not _LOWERED:
+            _LOWERED.append(lower_priority())
+    elif _LOWERED:
+        warnings.warn(f"{item.nodeid}: a real-time test ran at {_LOWERED[0]}, after a CPU-bound test in the "
+                      "same worker (tests/conftest.py, REALTIME_GROUPS)", stacklevel=1)
 
 
 _FUZZ_CASES: list[int] = []

@@ -33,6 +33,7 @@ from aerohumanoid.worlds.world import create
 TRUTH = load_calibration()
 SQUARE, MARKER = 0.03, 0.022
 CHARUCO = (10, 7)
+pytestmark = pytest.mark.xdist_group("calibrate")  # one worker renders the views (7-8 s), not each
 
 
 def _write(pairs, folder, prefix):

@@ -30,7 +30,7 @@ import pytest
 from aerohumanoid.mission.sweep import Task, execute, read_rows
 
 pytest.importorskip("ray", reason='Ray is not installed (pip install -e ".[cluster]")')
-pytestmark = pytest.mark.realtime  # a Ray head with 2 CPUs: never beside a sitl test
+pytestmark = pytest.mark.realtime  # a Ray head with 2 CPUs: never beside a CPU-bound test at its priority
 
 WAIT = """mission: waiter
 params: {s: 0.2, t: 1.0}
@@ -44,6 +44,10 @@ RUN_TIMEOUT = 12
 """s of wall time before a run counts as hung: the hanging run costs this much of the test; the others
 take about 1 s each in a warm worker (several times that on a loaded machine), and the run after the
 hang also waits for the worker Ray starts in place of the cancelled one (its imports, ~2 s unloaded)."""
+
+
+RAY_NICE = 10
+"""The Ray head's niceness, and so its workers' (the ``nice`` command's, where there is one)."""
 
 
 def _free_port() -> int:
@@ -63,11 +67,14 @@ def ray_head() -> Iterator[tuple[str, dict[str, str], int]]:
     tmp = tempfile.mkdtemp(prefix="ray-")  # short: Ray's socket paths must fit in 107 characters
     env = {**os.environ, "RAY_AUTH_TOKEN": secrets.token_hex(32), "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0",
            "AUTOSCALER_METRIC_PORT": str(m1), "DASHBOARD_METRIC_PORT": str(m2)}
-    head = subprocess.Popen([ray_exe, "start", "--head", "--block", "--node-ip-address=127.0.0.1", f"--port={port}",
-                             f"--ray-client-server-port={client}", f"--dashboard-agent-listen-port={agent}",
-                             "--num-cpus=2", "--include-dashboard=false", f"--temp-dir={tmp}",
-                             "--disable-usage-stats"], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
-                            text=True, start_new_session=True)
+    # below the real-time tests beside it, above the CPU-bound ones (tests/conftest.py, NICE): its runs
+    # are batch work, a SITL's ticks are not
+    nice = [n, "-n", str(RAY_NICE)] if (n := shutil.which("nice")) else []
+    head = subprocess.Popen([*nice, ray_exe, "start", "--head", "--block", "--node-ip-address=127.0.0.1",
+                             f"--port={port}", f"--ray-client-server-port={client}",
+                             f"--dashboard-agent-listen-port={agent}", "--num-cpus=2", "--include-dashboard=false",
+                             f"--temp-dir={tmp}", "--disable-usage-stats"], env=env, stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT, text=True, start_new_session=True)
     try:
         deadline = time.monotonic() + 120
         while time.monotonic() < deadline and head.poll() is None:
