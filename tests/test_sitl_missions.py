@@ -120,7 +120,8 @@ def test_world_params_set_the_sitls_world(tmp_path, capsys):
     for bad, said in [("marker.position=[1.0, 0.0]", "marker.position.2: Field required"),
                       ("marker.colour=red", "marker.colour: Extra inputs are not permitted"),
                       ("marker.id={a: 1}", "give a scalar or a list, not a mapping"),
-                      ("marker", "--world-param takes KEY=VALUE")]:
+                      ("marker", "--world-param takes KEY=VALUE"),
+                      ("plate.size=[2.5, 0.14, 0.06]", "plate.size.0: Input should be less than or equal to 2")]:
         assert main(["sitl", "--world", "wall", "--world-param", bad, "--duration", "0"]) == 2
         assert said in capsys.readouterr().err
     truth = tmp_path / "truth.csv"

@@ -52,6 +52,9 @@ def test_the_marker_dictionary_is_the_cameras() -> None:
     ("wall", "{plate: {size: [0.16, -0.14, 0.06]}}", "3:37", "'plate.size[1]': Input should be greater than 0"),
     ("transport", "{box: {size: [0.12, 0.14, 0.0]}}", "3:41", "'box.size[2]': Input should be greater than 0"),
     ("wall", "{marker: {size: 0.0}}", "3:31", "'marker.size': Input should be greater than 0.02 (got 0.0)"),
+    # objects larger than a robot file may track (the SITL's profile of the world would not load)
+    ("transport", "{box: {size: [0.12, 0.14, 2.5]}}", "3:41", "'box.size[2]': Input should be less than or equal to 2"),
+    ("wall", "{plate: {size: [3, 0.14, 0.06]}}", "3:31", "'plate.size[0]': Input should be less than or equal to 2"),
     # marker ids outside the dictionary
     ("wall", "{marker: {id: 60}}", "3:29", "'marker.id': marker id 60 is not in the camera's dictionary DICT_4X4_50 "
                                            "(ids 0 to 49)"),
@@ -73,6 +76,16 @@ def test_non_finite_world_params_are_refused_by_the_number_rule(name: str, param
                                                                 message: str) -> None:
     (err,) = errors(world(name, params))  # the mission language refuses them before any model sees them
     assert err.startswith(f"{where}: {message}"), err
+
+
+def test_an_object_a_world_allows_is_one_a_robot_file_may_track() -> None:
+    """The SITL writes a world's objects into its robot file (``mocap.objects``): every size the world
+    takes must load there (it did not: a 2.5 m box made a profile that failed to load)."""
+    from aerohumanoid.robot.config import OBJECT_SIZE_MAX
+    from aerohumanoid.worlds.shipped import OBJECT_EXTENT_MAX
+
+    assert OBJECT_EXTENT_MAX == OBJECT_SIZE_MAX
+    assert errors(world("transport", "{box: {size: [0.12, 0.14, 2.0]}}")) == []
 
 
 def test_good_world_params_pass() -> None:

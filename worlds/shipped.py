@@ -9,7 +9,7 @@ robot's start, x forward, z up; lengths m, masses kg.
 from __future__ import annotations
 
 from functools import cache
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Annotated
 
 from pydantic import Field, field_validator
 
@@ -78,12 +78,19 @@ class MarkerSpec(WorldParams):
         return check_marker_id(v, camera_dictionary())
 
 
+OBJECT_EXTENT_MAX = 2.0
+"""m, the largest extent of an object the robot handles: also the most a robot file's tracked object may
+have (robot/config.py, OBJECT_SIZE_MAX), so that the profile ``mission sitl`` writes of a world loads."""
+Extent = Annotated[Positive, Field(le=OBJECT_EXTENT_MAX)]
+"""m, one extent of an object: over 0, at most OBJECT_EXTENT_MAX."""
+
+
 class ObjectSpec(WorldParams):
     """A rigid box-shaped object: centre ``position`` (3,) m, world frame; ``size`` (depth x, width y,
     height z) m; ``mass`` kg."""
 
     position: tuple[Real, Real, Real]
-    size: tuple[Positive, Positive, Positive]
+    size: tuple[Extent, Extent, Extent]
     mass: Positive = Field(le=0.5)
 
 
@@ -92,7 +99,7 @@ class PlateSpec(ObjectSpec):
     the adhesive."""
 
     position: tuple[Real, Real, Real] = (0.21, 0.0, 0.189)
-    size: tuple[Positive, Positive, Positive] = (0.16, 0.14, 0.06)
+    size: tuple[Extent, Extent, Extent] = (0.16, 0.14, 0.06)
     mass: Positive = Field(0.06, le=0.5)
 
 
@@ -111,7 +118,7 @@ class BoxSpec(WorldParams):
     height z) m; ``mass`` kg."""
 
     position: tuple[Real, Real] = (0.19, 0.0)
-    size: tuple[Positive, Positive, Positive] = (0.12, 0.14, 0.22)
+    size: tuple[Extent, Extent, Extent] = (0.12, 0.14, 0.22)
     mass: Positive = Field(0.1, le=0.5)
 
 
