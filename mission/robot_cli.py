@@ -71,13 +71,9 @@ def world_params_of(world: str, pairs: Sequence[str]) -> tuple[dict[str, Any] | 
 
 
 def cmd_sitl(args: argparse.Namespace) -> int:
-    try:
-        from aerohumanoid.worlds.sitl.server import SitlOptions, serve
-    except ImportError as e:
-        _err(f"the SITL needs pymavlink and PyBullet ({e}); pip install -e '.[robot]'")
-        return 1
     from aerohumanoid.worlds.registry import WORLD_PARAMS
 
+    # the world and its parameters first: they need no PyBullet, whose import prints a line of its own
     if args.world not in WORLD_PARAMS:
         _err(f"unknown world {args.world!r} (one of {', '.join(sorted(WORLD_PARAMS))})")
         return 2
@@ -85,6 +81,11 @@ def cmd_sitl(args: argparse.Namespace) -> int:
     if problem is not None:
         _err(problem)
         return 2
+    try:
+        from aerohumanoid.worlds.sitl.server import SitlOptions, serve
+    except ImportError as e:
+        _err(f"the SITL needs pymavlink and PyBullet ({e}); pip install -e '.[robot]'")
+        return 1
     if args.camera_fps is not None:
         import importlib.util
 

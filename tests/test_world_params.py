@@ -121,3 +121,16 @@ def test_a_camera_without_the_id_refuses_to_build_the_world() -> None:
                                          r"\(ids 0 to 29\)"):
         create("wall", {"marker": {"id": 40}}, load_robot_params(), camera=camera)
     assert [i for i in range(16) if p.isConnected(i)] == before
+
+
+def test_mission_sitl_refuses_a_bad_world_in_one_line_before_loading_pybullet() -> None:
+    """Its world and parameters are checked before the SITL's imports: one line, nothing from PyBullet."""
+    import subprocess
+    import sys
+
+    for args in (["--world", "moon"], ["--world", "transport", "--world-param", "box.size=[0.1, 0.1, 3]"]):
+        done = subprocess.run([sys.executable, "-m", "aerohumanoid.mission.cli", "sitl", *args, "--duration", "0"],
+                              capture_output=True, text=True, timeout=60)
+        assert done.returncode == 2 and done.stdout == "", done
+        (line,) = done.stderr.splitlines()
+        assert line.startswith("mission: error: ") and ("moon" in line or "box.size.2" in line), line
