@@ -18,8 +18,8 @@ commanded (a mission never ends with thrust commanded unless it ends airborne on
    above standing height, no ground clamp) and take the leg posture in the air.
 3. **land → touchdown → settle** — land on the feet as ``transform: {to: leg}`` does from the air.
 4. **stand_down** — if even that fails: the allowed upward acceleration ramps from what thrust gives
-   now to 0, the rotors stop, and the stance is judged (the step ends ``failed`` if the robot does
-   not stand, but it ends unpowered).
+   now to 0, the rotors stop, and the stance must hold for STAND_HOLD s on end (the step ends
+   ``failed`` if the robot does not stand, but it ends unpowered).
 
 With the rotors already off after a failure (the robot is down, unpowered), nothing is spun up again.
 """
@@ -35,7 +35,7 @@ from aerohumanoid.behaviors.contact import LIFTOFF_FORCE, standing_problem
 from aerohumanoid.behaviors.posture import mode_clutch, servo_targets, standing_height, take_posture
 from aerohumanoid.behaviors.setpoints import pose_setpoint, wheel_setpoint
 from aerohumanoid.behaviors.transform import Transform
-from aerohumanoid.behaviors.transform_common import STAND_CHECK, UNLOAD_TIME, TransformArgs
+from aerohumanoid.behaviors.transform_common import STAND_CHECK, STAND_HOLD, UNLOAD_TIME, HeldJudge, TransformArgs
 from aerohumanoid.behaviors.transform_land import APPROACH, Land
 from aerohumanoid.control.params import GRAVITY
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
@@ -164,9 +164,10 @@ class Return(Behavior[SafeStopArgs]):
         ctx.robot.set_flight(pose_setpoint(self._ref, self._yaw))
 
 
-class StandDown(Behavior[SafeStopArgs]):
+class StandDown(HeldJudge, Behavior[SafeStopArgs]):
     """Let the robot down where it is: the allowed upward acceleration ramps from what thrust gives
-    now to 0 over :data:`~.transform_common.UNLOAD_TIME`, the rotors stop, then the stance is judged."""
+    now to 0 over :data:`~.transform_common.UNLOAD_TIME`, the rotors stop, then the stance must hold
+    for :data:`~.transform_common.STAND_HOLD`."""
 
     name = "safe_stop"
     Args = SafeStopArgs
@@ -177,6 +178,7 @@ class StandDown(Behavior[SafeStopArgs]):
         s = ctx.state
         self._hold, self._yaw = np.array(s.position, float), float(s.rpy[2])
         self._accel0 = min(GRAVITY, float(np.sum(s.thrusts)) / ctx.robot.params.mass)
+        self._good_since = None
         return None
 
     def tick(self, ctx: Context) -> Outcome | None:
@@ -189,10 +191,8 @@ class StandDown(Behavior[SafeStopArgs]):
         if robot.setpoint.mode != FlightMode.OFF:
             robot.set_flight(FlightSetpoint(FlightMode.OFF))
             robot.set_mode(Mode.LEG)
-        if t < UNLOAD_TIME + STAND_CHECK:
-            return None
-        why = standing_problem(ctx)
-        return self.fail(f"rotors stopped, but not standing on both feet ({why})") if why else Outcome.SUCCEEDED
+        return self.judge(ctx, 0.0, standing_problem, "rotors stopped, but not standing on both feet",
+                          start=UNLOAD_TIME + STAND_CHECK, hold=STAND_HOLD)
 
 
 class SafeStop(Behavior[SafeStopArgs]):

@@ -10,7 +10,7 @@ docstring) and ends ``succeeded`` only when the new contact state is physically 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import ClassVar, Literal
+from typing import TYPE_CHECKING, ClassVar, Literal
 
 import numpy as np
 from pydantic import Field
@@ -42,50 +42,18 @@ class TransformArgs(Args):
                           json_schema_extra={"unit": "m"})
 
 
-class ModeChange(Behavior[TransformArgs]):
-    """One mode change of ``transform`` (from one of ``sources`` to ``args.to``). Not registered:
-    :class:`~aerohumanoid.behaviors.transform.Transform` runs it."""
+class HeldJudge:
+    """The judgement of a new contact state that ``transform``'s parts, ``walk``'s settle and
+    ``safe_stop``'s stand-down share (:meth:`judge`): a state that must hold tick after tick, not be
+    true on one tick. Mixed into a :class:`~aerohumanoid.behaviors.base.Behavior` (its phase clock and
+    ``fail``), whose ``on_enter`` sets ``_good_since`` to None."""
 
-    name = "transform"
-    Args = TransformArgs
-    phases = ("prepare", "move", "settle")
-    outcomes = ENDS
-    sources: ClassVar[frozenset[Mode]] = frozenset()
-    """Modes this part starts from."""
-    targets: ClassVar[frozenset[Mode]] = frozenset()
-    """Modes it goes to (``args.to``)."""
+    _good_since: float | None = None
+    """The phase clock since which :meth:`judge`'s contact state has held (None: it does not now)."""
+    if TYPE_CHECKING:  # the Behavior's (not defined here, which would hide them)
+        phase_elapsed: float
 
-    _yaw: float
-    """rad, the heading held throughout."""
-
-    def setup(self, ctx: Context) -> None:
-        for mode in (*self.sources, Mode(self.args.to)):  # the design each mode needs (wheel: ~1 s)
-            mode_clutch(ctx, mode.value)
-
-    def on_enter(self, ctx: Context) -> Outcome | None:
-        self._good_since: float | None = None
-        """The phase clock since which :meth:`judge`'s contact state has held (None: it does not now)."""
-        why = design_problem(ctx, (ctx.state.mode.value, self.args.to))
-        return self.fail(why) if why else None
-
-    def pose(self, pos: np.ndarray, vel: np.ndarray | None = None, reset: bool = False,
-             accel_hi: float | None = None) -> FlightSetpoint:
-        """:func:`~aerohumanoid.behaviors.setpoints.pose_setpoint` at the held heading."""
-        return pose_setpoint(pos, self._yaw, vel, reset=reset, accel_hi=accel_hi)
-
-    def hand_over(self, ctx: Context, hold: np.ndarray, accel0: float) -> bool:
-        """Hand the weight to the feet at ``hold`` (3,) m: the allowed upward acceleration ramps from
-        ``accel0`` m/s² to 0 over :data:`UNLOAD_TIME` s of the phase, then the rotors stop (mode leg).
-        True until :data:`STAND_CHECK` s after that, when the stance may be judged."""
-        t = self.phase_elapsed
-        robot = ctx.robot
-        if t <= UNLOAD_TIME:
-            robot.set_flight(self.pose(hold, accel_hi=accel0 * max(0.0, 1.0 - t / UNLOAD_TIME)))
-            return True
-        if robot.setpoint.mode != FlightMode.OFF:
-            robot.set_flight(FlightSetpoint(FlightMode.OFF))
-            robot.set_mode(Mode.LEG)
-        return t < UNLOAD_TIME + STAND_CHECK
+        def fail(self, message: str) -> Outcome: ...
 
     def judge(self, ctx: Context, wait: float, problem: Callable[[Context], str | None], what: str,
               start: float = 0.0, hold: float = 0.0) -> Outcome | None:
@@ -107,3 +75,48 @@ class ModeChange(Behavior[TransformArgs]):
         if t > start + wait + CHECK_WINDOW:
             return self.fail(f"{what}: {why}" if why else f"{what}: it did not hold for {hold:g} s")
         return None
+
+
+class ModeChange(HeldJudge, Behavior[TransformArgs]):
+    """One mode change of ``transform`` (from one of ``sources`` to ``args.to``). Not registered:
+    :class:`~aerohumanoid.behaviors.transform.Transform` runs it."""
+
+    name = "transform"
+    Args = TransformArgs
+    phases = ("prepare", "move", "settle")
+    outcomes = ENDS
+    sources: ClassVar[frozenset[Mode]] = frozenset()
+    """Modes this part starts from."""
+    targets: ClassVar[frozenset[Mode]] = frozenset()
+    """Modes it goes to (``args.to``)."""
+
+    _yaw: float
+    """rad, the heading held throughout."""
+
+    def setup(self, ctx: Context) -> None:
+        for mode in (*self.sources, Mode(self.args.to)):  # the design each mode needs (wheel: ~1 s)
+            mode_clutch(ctx, mode.value)
+
+    def on_enter(self, ctx: Context) -> Outcome | None:
+        self._good_since = None
+        why = design_problem(ctx, (ctx.state.mode.value, self.args.to))
+        return self.fail(why) if why else None
+
+    def pose(self, pos: np.ndarray, vel: np.ndarray | None = None, reset: bool = False,
+             accel_hi: float | None = None) -> FlightSetpoint:
+        """:func:`~aerohumanoid.behaviors.setpoints.pose_setpoint` at the held heading."""
+        return pose_setpoint(pos, self._yaw, vel, reset=reset, accel_hi=accel_hi)
+
+    def hand_over(self, ctx: Context, hold: np.ndarray, accel0: float) -> bool:
+        """Hand the weight to the feet at ``hold`` (3,) m: the allowed upward acceleration ramps from
+        ``accel0`` m/s² to 0 over :data:`UNLOAD_TIME` s of the phase, then the rotors stop (mode leg).
+        True until :data:`STAND_CHECK` s after that, when the stance may be judged."""
+        t = self.phase_elapsed
+        robot = ctx.robot
+        if t <= UNLOAD_TIME:
+            robot.set_flight(self.pose(hold, accel_hi=accel0 * max(0.0, 1.0 - t / UNLOAD_TIME)))
+            return True
+        if robot.setpoint.mode != FlightMode.OFF:
+            robot.set_flight(FlightSetpoint(FlightMode.OFF))
+            robot.set_mode(Mode.LEG)
+        return t < UNLOAD_TIME + STAND_CHECK

@@ -6,7 +6,8 @@
   (on the feet :data:`TOUCHDOWN_FRACTION` of the weight, on the wheels :data:`WHEEL_TOUCHDOWN` of the
   contact target); on the wheels the contact feedback holds the target force from there on.
 * **settle** — on the feet: the allowed vertical acceleration ramps from g to 0 so the weight moves
-  onto the feet, the rotors stop, and the robot must stand upright on both feet; on the wheels: the
+  onto the feet, the rotors stop, and the robot must stand upright on both feet for STAND_HOLD s on
+  end (transform_common.py, HeldJudge); on the wheels: the
   wheel contact state must hold (behaviors/contact.py).
 """
 
@@ -18,7 +19,7 @@ from aerohumanoid.behaviors.base import Context, Outcome
 from aerohumanoid.behaviors.contact import standing_problem, wheel_contact_problem
 from aerohumanoid.behaviors.posture import standing_height, take_posture
 from aerohumanoid.behaviors.setpoints import balanced_wheel_setpoint, current_reference, wheel_setpoint
-from aerohumanoid.behaviors.transform_common import WHEEL_CHECK, ModeChange
+from aerohumanoid.behaviors.transform_common import STAND_CHECK, STAND_HOLD, UNLOAD_TIME, WHEEL_CHECK, ModeChange
 from aerohumanoid.control import gait, ground
 from aerohumanoid.control.params import GRAVITY
 from aerohumanoid.control.trajectory import Line
@@ -79,11 +80,11 @@ class Land(ModeChange):
         if self._wheel:
             robot.set_flight(balanced_wheel_setpoint(ctx, self._balance, self._touch, self._yaw))
             return self.judge(ctx, WHEEL_CHECK, wheel_contact_problem, "not on the wheels after landing")
-        # settle: hand the weight to the feet, then stop the rotors and check the stance
+        # settle: hand the weight to the feet, then stop the rotors; the stance must then hold
         if self.hand_over(ctx, self._touch, GRAVITY):
             return None
-        why = standing_problem(ctx)
-        return self.fail(f"not standing on both feet after landing ({why})") if why else Outcome.SUCCEEDED
+        return self.judge(ctx, 0.0, standing_problem, "not standing on both feet after landing",
+                          start=UNLOAD_TIME + STAND_CHECK, hold=STAND_HOLD)
 
     def _descend(self, ctx: Context) -> Outcome | None:
         """The slow final descent until the heels feel the floor."""

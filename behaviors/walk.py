@@ -11,7 +11,8 @@ so the robot never lifts off. With ``thrust: false`` the rotors stay off (the pa
 
 Ends ``failed`` if the robot falls (tilt, height), both feet leave the floor, or it covered less than
 :data:`WALKED_SHORT` of ``distance`` (measured by motion capture along its heading); ``succeeded`` once
-the walk is done, the rotors are stopped and it stands upright on both feet.
+the walk is done, the rotors are stopped and it has stood upright on both feet for STAND_HOLD s on end
+(behaviors/transform_common.py, HeldJudge).
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from pydantic import Field
 from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Outcome
 from aerohumanoid.behaviors.contact import off_the_ground, standing_problem, tilt
 from aerohumanoid.behaviors.posture import clutch_angle
+from aerohumanoid.behaviors.transform_common import STAND_HOLD, HeldJudge
 from aerohumanoid.control import gait, ground
 from aerohumanoid.control.types import FlightMode, FlightSetpoint, Mode
 
@@ -59,7 +61,7 @@ class WalkArgs(Args):
                           "eq. 16 clamp, must exceed alpha_stable)")
 
 
-class Walk(Behavior[WalkArgs]):
+class Walk(HeldJudge, Behavior[WalkArgs]):
     name = "walk"
     Args = WalkArgs
     summary = "Thrust-assisted walking on the feet (paper III-B)."
@@ -124,11 +126,10 @@ class Walk(Behavior[WalkArgs]):
             return None
         if robot.setpoint.mode != FlightMode.OFF:
             robot.set_flight(FlightSetpoint(FlightMode.OFF))
-        if t < (UNLOAD_TIME if thrust else 0.0) + STAND_CHECK:
-            return None
-        why = standing_problem(ctx)
-        if why:
-            return self.fail(f"not standing on both feet after the walk ({why})")
+        stood = self.judge(ctx, 0.0, standing_problem, "not standing on both feet after the walk",
+                           start=(UNLOAD_TIME if thrust else 0.0) + STAND_CHECK, hold=STAND_HOLD)
+        if stood is not Outcome.SUCCEEDED:
+            return stood
         asked = self.args.distance
         if self._walked * math.copysign(1.0, asked) < WALKED_SHORT * abs(asked):
             return self.fail(f"walked {self._walked:.3f} m of the {asked:.3f} m asked")

@@ -22,7 +22,8 @@ WEIGHT = _PARAMS.weight
 STAND_Z = float(-_MODEL.sole_corners(_MODEL.postures["leg"])[:, 2].min())
 """m, the CoG frame's height when standing level on the feet (from the model)."""
 
-__all__ = ["MISSIONS", "STAND_Z", "WEIGHT", "assert_standing", "col", "in_state", "run_mission"]
+__all__ = ["MISSIONS", "STAND_Z", "WEIGHT", "assert_stance_held", "assert_standing", "col", "in_state",
+           "run_mission"]
 
 
 def run_mission(file: Path, tmp_path: Path, *extra: str) -> tuple[int, dict, Rows]:
@@ -43,3 +44,20 @@ def assert_standing(rows: Rows, weight: float = WEIGHT, min_share: float = 0.15,
     assert feet.sum(axis=1).mean() == pytest.approx(weight, rel=weight_tol)
     assert np.abs(col(last, "roll", "pitch")).max() < 0.1
     assert np.all(np.abs(col(last, "z") - STAND_Z) < z_tol)
+
+
+def assert_stance_held(rows: Rows, step: str, weight: float = WEIGHT) -> None:
+    """The step ``step`` (a state path: it and the states inside it) ended on a stance that held tick after
+    tick, not on one good tick: at least STAND_CHECK + STAND_HOLD s after its rotors stopped (or after it
+    began, with them off already), and over its last STAND_HOLD s the heel sensors read each foot
+    carrying STANDING_SHARE of the weight on every tick (behaviors/transform_common.py, HeldJudge)."""
+    from aerohumanoid.behaviors.contact import STANDING_SHARE
+    from aerohumanoid.behaviors.transform_common import STAND_CHECK, STAND_HOLD
+
+    mine = [r for r in rows if r["state"] == step or r["state"].startswith(step + "/")]
+    assert mine, f"no tick in {step}"
+    t = col(mine, "t")[:, 0]
+    off = next(i for i, r in enumerate(mine) if r["flight_mode"] == "off")
+    assert t[-1] - t[off] >= STAND_CHECK + STAND_HOLD - 0.015, (t[off], t[-1])
+    last = [r for r, ti in zip(mine, t, strict=True) if ti > t[-1] - STAND_HOLD + 0.005]
+    assert col(last, "contact_left", "contact_right").min() >= STANDING_SHARE * weight

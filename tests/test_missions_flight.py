@@ -6,7 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from scenario import MISSIONS, assert_standing, col, run_mission
+from scenario import MISSIONS, assert_stance_held, assert_standing, col, run_mission
 
 PAPER_HOVER_RMS_POS = np.array([0.0208, 0.0262, 0.0125])
 PAPER_HOVER_RMS_ATT = np.array([0.0147, 0.0278, 0.0557])
@@ -39,6 +39,7 @@ def test_hover_mission_beats_the_paper(tmp_path: Path) -> None:
     assert np.all(col(hover, "true_contact_left", "true_contact_right") == 0)
     assert np.all(np.abs(col(hover, "z")[:, 0] - 1.0) < 0.05)
     assert_standing(rows, min_share=0.2)
+    assert_stance_held(rows, "land")
 
 
 def test_waypoints_mission_reaches_every_corner(tmp_path: Path) -> None:

@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 import pybullet as p
 import pytest
-from scenario import MISSIONS, STAND_Z, WEIGHT, assert_standing, run_mission
+from scenario import MISSIONS, STAND_Z, WEIGHT, assert_stance_held, assert_standing, run_mission
 from scenario import col as _col
 from scenario import in_state as _in
 
@@ -142,6 +142,7 @@ def test_walk_mission(tmp_path: Path, probe: None) -> None:
     assert speed > 10 * PAPER_WALK_SPEED
     assert report["metrics"]["mean_total_thrust"]["walk"] < WEIGHT
     _assert_standing(rows)
+    assert_stance_held(rows, "walk")
 
 
 def test_walking_without_thrust_falls(tmp_path: Path, probe: None) -> None:

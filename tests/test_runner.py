@@ -4,6 +4,7 @@ outcome checks, exceptions, log and report."""
 from __future__ import annotations
 
 import csv
+import dataclasses
 import io
 import json
 import math
@@ -462,6 +463,32 @@ def test_a_fallback_that_starts_past_its_first_phase_is_said_in_the_phase_it_sta
     said = next(i for i, line in enumerate(lines) if "fallback/safe_stop/stand_down" in line)
     assert "safe stop: on the feet with the rotors on" in lines[said + 1], out
     assert result.report["steps"][-1]["name"] == "fallback/safe_stop"
+
+
+@pytest.mark.parametrize("flicker", [False, True])
+def test_safe_stops_stand_down_ends_only_on_a_stance_that_held(tmp_path, flicker):
+    """``safe_stop``'s stand-down judges the stance as ``transform`` does (HeldJudge): done once the heel
+    sensors have read standing for STAND_HOLD s on end, not on one good tick; a foot that goes light every
+    0.5 s keeps it from ever holding, and it fails at the window's end saying so."""
+    from aerohumanoid.behaviors.transform_common import CHECK_WINDOW, STAND_CHECK, STAND_HOLD, UNLOAD_TIME
+    from aerohumanoid.control.types import FlightMode, FlightSetpoint
+
+    class Rocking(StubRobot):
+        def state(self):
+            s = super().state()
+            return dataclasses.replace(s, foot_forces=(0.0, 10.0)) if flicker and self.ticks % 50 == 0 else s
+
+    robot = Rocking(on_step=lambda r: setattr(r, "setpoint", r.setpoint if r.ticks > 3
+                                              else FlightSetpoint(FlightMode.POSE)))
+    result, _, _, _ = run("mission: t\nsteps:\n  - script: {ticks: 3, outcome: failed}\n", tmp_path, robot)
+    (stop,) = [s for s in result.report["steps"] if s["name"] == "fallback/safe_stop"]
+    took = robot.time - 3 * robot.params.control.dt
+    if flicker:
+        assert stop["outcome"] == "failed" and "not standing on both feet" in stop["message"], stop
+        assert took > UNLOAD_TIME + STAND_CHECK + CHECK_WINDOW
+    else:
+        assert stop["outcome"] == "succeeded", stop
+        assert took == pytest.approx(UNLOAD_TIME + STAND_CHECK + STAND_HOLD, abs=0.03)
 
 
 def test_a_stop_signal_that_comes_while_deferred_is_raised_when_the_last_block_resumes():
