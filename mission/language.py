@@ -88,6 +88,8 @@ class _Checker:
         """id of a node made by ``${name}`` alone → name, when ``--set`` gave it (its errors say so)."""
         self.overridden: set[str] = set()
         """The parameters ``--set`` gave."""
+        self.refused_params: set[str] = set()
+        """Parameters with a value the loader refused (``.nan``): a use of one is not reported again."""
 
     def err(self, where: Node | tuple[int, int] | None, message: str) -> None:
         if where is None:
@@ -166,6 +168,8 @@ class _Checker:
             known = ", ".join(sorted(params)) or "none"
             self.err(node, f"undefined parameter '{name}'{hint(name, params)} (params: {known})")
             return False
+        if name in self.refused_params:
+            self.refused.add((node.line, node.col))
         return True
 
     def read_params(self, node: Node | None, overrides: Mapping[str, str]) -> dict[str, Any]:
@@ -182,6 +186,8 @@ class _Checker:
                     else:
                         params[k] = plain(v)
                         self.param_pos[k] = node.key_pos(k)
+                        if any((n.line, n.col) in self.refused for n in (v, *(v.value if v.kind == "seq" else ()))):
+                            self.refused_params.add(k)
         where = (node.line, node.col) if node is not None else None
         for key, raw in overrides.items():
             if key not in params:

@@ -542,3 +542,14 @@ def test_a_boolean_for_a_number_is_one_error_at_the_value():
                        "  - place_on_wall: {marker: true}\n")
     marker = [e for e in errs if "'marker'" in e.message]
     assert [(e.line, e.col) for e in marker] == [(5, 29)] and "got a boolean (true)" in marker[0].message
+
+
+@pytest.mark.parametrize("value, step, said", [
+    (".nan", 'transform: {to: leg, height: "${h}"}', ".nan is not a finite number"),
+    ("[1.0, .inf, 1.0]", 'fly: {to: "${h}"}', ".inf is not a finite number"),
+])
+def test_a_parameter_the_loader_refused_is_reported_once_not_again_where_it_is_used(value, step, said):
+    """``params: {h: .nan}`` is one error, at its value: the step that uses it got a second one too, at a line
+    that is right (``'height': Input should be a valid number (got None)``)."""
+    errs = text_errors(f"mission: m\nparams: {{h: {value}}}\nsteps:\n  - transform: {{to: air}}\n  - {step}\n")
+    assert [(e.line, e.message) for e in errs] == [(2, said)], errs
