@@ -25,12 +25,12 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from aerohumanoid.mission.checkutil import read_text
 from aerohumanoid.mission.errors import MissionError, MissionInvalid
 from aerohumanoid.mission.yamlnodes import Node, load_nodes_lenient, plain
 
 SCENARIO_NAME = re.compile(r"[a-z][a-z0-9_]*")
 SUFFIX = ".test.yaml"
-MAX_FILE_BYTES = 1 << 20
 AFTER_END = 200
 """control ticks (2 s) the world runs on after the mission ended, with the robot's last commands held:
 a robot left falling, tipping over or with its rotors on is not standing."""
@@ -140,15 +140,11 @@ def _walk(node: Node, loc: tuple[Any, ...]) -> Node:
 
 
 def _read(path: Path, file: str) -> str:
-    if not path.is_file():
-        why = "no such file" if not path.exists() else "not a regular file"
-        raise MissionInvalid([MissionError(why, file)])
-    if path.stat().st_size > MAX_FILE_BYTES:
-        raise MissionInvalid([MissionError(f"the file is larger than {MAX_FILE_BYTES // 1024} KiB", file)])
-    try:
-        return path.read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise MissionInvalid([MissionError(f"cannot read the file: {e}", file)]) from None
+    """The scenario file's text, read as a mission file's is (checkutil.read_text: a regular file, bounded,
+    UTF-8, a bad byte at its line and column)."""
+    if not path.exists():
+        raise MissionInvalid([MissionError("no such file", file)])
+    return read_text(path, "a scenario file is a YAML text file")
 
 
 def mission_of(path: Path) -> Path:

@@ -96,6 +96,9 @@ def test_file_level_errors(tmp_path):
     f.write_text("!!python/object/apply:os.system [ls]\n", encoding="utf-8")
     assert "is not allowed" in "\n".join(errors_of(f))
     assert "no such file" in errors_of(tmp_path / "missing.test.yaml")[0]
+    f.write_bytes(b"scenarios:\n  - name: a\n    description: caf\xe9\n")  # Latin-1: read as a mission file is
+    assert errors_of(f) == [f"{f}:3:21: error: not UTF-8 text: byte 0xe9 (a scenario file is a YAML text file, "
+                            "in UTF-8)"]
 
 
 def test_cli_exit_2_on_invalid_files_and_validate_checks_them(tmp_path, capsys):
