@@ -96,9 +96,13 @@ class _Errors:
     def __init__(self, file: str) -> None:
         self.file = file
         self.list: list[MissionError] = []
+        self.refused: list[MissionError] = []
+        """The loader's own errors, at the values it refused."""
 
     def at(self, where: Node | tuple[int, int], message: str) -> None:
         line, col = (where.line, where.col) if isinstance(where, Node) else where
+        if any((e.line, e.col) == (line, col) for e in self.refused):
+            return  # a value the loader refused (1e400, a tag) is reported once, by the loader
         self.list.append(MissionError(message, self.file, line, col))
 
     def pydantic(self, err: ValidationError, node: Node, prefix: str) -> None:
@@ -164,6 +168,7 @@ def load_scenarios(path: str | Path) -> ScenarioFile:
     root, load_errors = load_nodes_lenient(_read(Path(path), file), file)
     errs = _Errors(file)
     errs.list.extend(load_errors)
+    errs.refused = list(load_errors)
     if root.kind != "map":
         errs.at(root, "a scenario file is a mapping with 'scenarios' (and optionally 'mission')")
         raise MissionInvalid(errs.list)

@@ -96,6 +96,11 @@ def test_file_level_errors(tmp_path):
     f.write_text("!!python/object/apply:os.system [ls]\n", encoding="utf-8")
     assert "is not allowed" in "\n".join(errors_of(f))
     assert "no such file" in errors_of(tmp_path / "missing.test.yaml")[0]
+    f.write_text("mission: m.yaml\nscenarios:\n  - name: a\n"
+                 "    faults: [{kind: gust, force: [1e400, 0, 0], duration: 1}]\n    expect: {outcome: succeeded}\n",
+                 encoding="utf-8")
+    too_large = [e for e in errors_of(f) if ":4:" in e]  # once, by the loader: not again as "not a number"
+    assert too_large == [f"{f}:4:35: error: the number 1e400 is too large"], too_large
     f.write_bytes(b"scenarios:\n  - name: a\n    description: caf\xe9\n")  # Latin-1: read as a mission file is
     assert errors_of(f) == [f"{f}:3:21: error: not UTF-8 text: byte 0xe9 (a scenario file is a YAML text file, "
                             "in UTF-8)"]
