@@ -51,6 +51,15 @@ CONTROL_TICK = 0.01
 """s, the 100 Hz control tick of runner and unit."""
 LINK_HOLD_MIN = 0.05
 """s: a shorter safety.link_hold would hold the unit at a few late ticks (5 ticks)."""
+LINK_LAND_MAX = 30.0
+"""s, the longest safety.link_land (so link_hold too): a unit that lost its runner lands within it, not
+after the minutes a value meant in ms would make it hover on its own."""
+HEARTBEAT_TIMEOUT_MAX = 30.0
+"""s, the longest flight_unit.heartbeat_timeout: `mission stop`, the emergency stop, waits that long for a
+unit that does not answer before it says so (10 times the default's 3 s)."""
+BATTERY_MIN_LOW = 1.0
+"""V, the lowest safety.battery_min: a lower one checks nothing, and one under float32's range is sent to
+the unit as 0 (AH_BATT_MIN is REAL32), which the unit refuses as the file's check refuses it."""
 LAND_SPEED_MAX = 1.5
 """m/s, the fastest descent safety.land_speed may ask of the unit's own landing."""
 OBJECT_SIZE_MAX = 2.0
@@ -111,12 +120,17 @@ class _Strict(BaseModel):
 class FlightUnitLink(_Strict):
     """The M5Stack flight unit's MAVLink 2 link."""
 
-    link: str = Field(description="pymavlink address: udpout:HOST:PORT, udpin:HOST:PORT or a serial device")
+    link: Annotated[str, _within(lambda v: bool(v.strip()), "empty: a pymavlink address is needed (a serial device, "
+                                 "udpout:HOST:PORT or udpin:HOST:PORT)")] = Field(
+        description="pymavlink address: udpout:HOST:PORT, udpin:HOST:PORT or a serial device")
     baud: Int = Field(921600, gt=0, description="serial only")
     system_id: Int = Field(1, ge=1, le=255, description="the flight unit's MAVLink system id")
     runner_system_id: Int = Field(245, ge=1, le=255, description="the runner's id; the only one obeyed")
     signing_key: str | None = Field(None, description="64 hex digits: MAVLink 2 signing on (None: off)")
-    heartbeat_timeout: Float = Field(3.0, gt=0, description="s, pre-flight wait for the first HEARTBEAT")
+    heartbeat_timeout: Annotated[Float, _within(
+        lambda v: v <= HEARTBEAT_TIMEOUT_MAX, f"{{v:g}} s is over {HEARTBEAT_TIMEOUT_MAX:g} s, the longest "
+        "`mission stop` may wait for the unit (seconds, not milliseconds)")] = Field(
+        3.0, gt=0, description="s, pre-flight (and `mission stop`) wait for the first HEARTBEAT")
 
     @field_validator("signing_key")
     @classmethod
@@ -274,13 +288,19 @@ class Safety(_Strict):
     """The limits the runner checks and the flight unit enforces, sent to it as parameters at pre-flight
     (:meth:`params`; docs/robot.md, "Failsafes")."""
 
-    battery_min: Float = Field(20.0, gt=0, description="V, no arming below")
+    battery_min: Annotated[Float, _within(lambda v: v >= BATTERY_MIN_LOW, f"{{v:g}} V is under {BATTERY_MIN_LOW:g} V: "
+                                          "no battery the unit flies on is that low, so arming would not "
+                                          "check it (volts)")] = Field(20.0, description="V, no arming below")
     geofence: Geofence = Geofence()
     link_hold: Annotated[Float, _within(lambda v: v >= LINK_HOLD_MIN, f"{{v:g}} s is under {LINK_HOLD_MIN:g} s: "
                                         f"the unit would hold at a few late {CONTROL_TICK * 1000:g} ms ticks "
-                                        "(seconds, not milliseconds)")] = Field(
-        0.5, gt=0, description="s without a setpoint before the unit holds position")
-    link_land: Float = Field(3.0, gt=0, description="s without a setpoint before it lands and disarms")
+                                        "(seconds, not milliseconds)"), _within(
+        lambda v: v <= LINK_LAND_MAX, f"{{v:g}} s is over {LINK_LAND_MAX:g} s, the longest link_land (seconds, not "
+        "milliseconds)")] = Field(0.5, gt=0, description="s without a setpoint before the unit holds position")
+    link_land: Annotated[Float, _within(lambda v: v <= LINK_LAND_MAX, f"{{v:g}} s is over {LINK_LAND_MAX:g} s: the "
+                                        "unit would hover on its own that long before it lands (seconds, not "
+                                        "milliseconds)")] = Field(
+        3.0, gt=0, description="s without a setpoint before it lands and disarms")
     land_speed: Annotated[Float, _within(lambda v: v <= LAND_SPEED_MAX, f"{{v:g}} m/s is over {LAND_SPEED_MAX:g} "
                                          "m/s (metres per second, not cm/s)")] = Field(
         0.7, gt=0, description="m/s, descent of the flight unit's own landing")
@@ -322,9 +342,15 @@ class RobotFile(_Strict):
     mocap: Mocap
     camera: Camera | None = None
     safety: Safety = Safety()
-    file: str = Field("<robot>", exclude=True)
+    _file: str = PrivateAttr("<robot>")
+    """The file it was loaded from (:func:`load_robot_file`): no key of the file, so a ``file:`` key is an
+    unknown key like any other."""
     _root: Node | None = PrivateAttr(None)
     """The file's YAML nodes, for the positions of the checks made after loading (:func:`servo_map_errors`)."""
+
+    @property
+    def file(self) -> str:
+        return self._file
 
     @property
     def base_dir(self) -> Path:
@@ -396,19 +422,19 @@ def _locate(root: Node, loc: tuple[Any, ...]) -> tuple[int, int]:
 
 
 def load_robot_file(path: str | Path) -> RobotFile:
-    """Read and check a robot file; raises MissionInvalid with every problem at its line."""
+    """Read and check a robot file; raises MissionInvalid with every problem at its line. Read as a
+    mission file is (mission/checkutil.py's read_text): a FIFO or a device is refused unread, a file
+    over its size bound too."""
+    from aerohumanoid.mission.checkutil import read_text
+
     file = str(path)
-    try:
-        text = Path(path).read_text(encoding="utf-8")
-    except (OSError, UnicodeDecodeError) as e:
-        raise MissionInvalid([MissionError(f"cannot read the robot file: {e}", file)]) from None
-    root = load_nodes(text, file)
+    root = load_nodes(read_text(path, "a robot file is a YAML text file"), file)
     data = plain(root)
     if not isinstance(data, dict):
         raise MissionInvalid([MissionError("a robot file is a mapping", file, root.line, root.col)])
     try:
-        cfg = RobotFile.model_validate({**data, "file": file})
-        cfg._root = root
+        cfg = RobotFile.model_validate(data)
+        cfg._file, cfg._root = file, root
         return cfg
     except ValidationError as e:
         errors = []

@@ -180,6 +180,22 @@ CASES = [
      "flight_unit.runner_system_id: system 1 is both the flight unit and the runner"),
     ("mocap:\n", "safety:\n  link_hold: 0.001\nmocap:\n", "link_hold", "safety.link_hold: 0.001 s is under 0.05 s"),
     ("mocap:\n", "safety:\n  land_speed: 70\nmocap:\n", "land_speed", "safety.land_speed: 70 m/s is over 1.5 m/s"),
+    # 7: waits in seconds, bounded: a value meant in ms would stall `mission stop` or the unit's failsafes
+    ("heartbeat_timeout: 3.0", "heartbeat_timeout: 3000", "heartbeat_timeout",
+     "flight_unit.heartbeat_timeout: 3000 s is over 30 s"),
+    ("heartbeat_timeout: 3.0", "heartbeat_timeout: 1.0e17", "heartbeat_timeout",
+     "flight_unit.heartbeat_timeout: 1e+17 s is over 30 s"),
+    ("mocap:\n", "safety:\n  link_land: 3000\nmocap:\n", "link_land", "safety.link_land: 3000 s is over 30 s"),
+    ("mocap:\n", "safety:\n  link_hold: 500\nmocap:\n", "link_hold",
+     "safety.link_hold: 500 s is over 30 s"),
+    # 8: a link that names something; a battery limit the unit's 32-bit float holds and that checks something
+    ('link: "udpout:127.0.0.1:14550"', 'link: ""', "link", "flight_unit.link: empty"),
+    ('link: "udpout:127.0.0.1:14550"', 'link: "  "', "link", "flight_unit.link: empty"),
+    ("mocap:\n", "safety:\n  battery_min: 1.0e-50\nmocap:\n", "battery_min",
+     "safety.battery_min: 1e-50 V is under 1 V"),
+    ("mocap:\n", "safety:\n  battery_min: 0\nmocap:\n", "battery_min", "safety.battery_min: 0 V is under 1 V"),
+    # 9: the loader's own `file` is no key of the file
+    ("mocap:\n", "file: whatever\nmocap:\n", "file: whatever", "file: Extra inputs are not permitted"),
 ]
 
 
@@ -247,3 +263,82 @@ def test_the_sitls_camera_is_within_the_bound_and_the_bound_within_the_backends_
 
     assert CAMERA_LAG_MAX <= HISTORY * CONTROL_TICK - 2.0  # 2 s to spare for the frame period and the work
     assert Camera(source="http://x/stream.mjpg", max_age=CAMERA_MAX_AGE, latency=LATENCY).max_age == CAMERA_MAX_AGE
+
+
+def _load_in_thread(path: Path) -> Exception | None:
+    """What load_robot_file(path) raises, from a thread given 10 s: a FIFO read without a writer would
+    block for ever, so one still blocked is released by opening the FIFO's write end (then it fails)."""
+    import os
+    import threading
+
+    out: list[Exception | None] = []
+
+    def load() -> None:
+        try:
+            load_robot_file(path)
+            out.append(None)
+        except Exception as e:  # handed to the test
+            out.append(e)
+
+    t = threading.Thread(target=load, daemon=True)
+    t.start()
+    t.join(10)
+    if t.is_alive():
+        os.close(os.open(path, os.O_WRONLY | os.O_NONBLOCK))  # a writer that closes: the reader sees EOF
+        t.join(10)
+        pytest.fail(f"load_robot_file({path}) blocked on the FIFO")
+    return out[0]
+
+
+@pytest.mark.skipif(not hasattr(__import__("os"), "mkfifo"), reason="no FIFOs here")
+def test_a_fifo_or_a_device_is_refused_unread(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    """A FIFO would wait for a writer for ever (`mission stop` hung), /dev/zero would be read until memory
+    ran out: a robot file is read as a mission file is, a regular file of bounded size or an error."""
+    import os
+
+    fifo = tmp_path / "fifo.yaml"
+    os.mkfifo(fifo)
+    refused = f"{fifo}:1:1: error: not a regular file (a robot file is a YAML text file)"
+    e = _load_in_thread(fifo)
+    assert isinstance(e, MissionInvalid) and str(e) == refused, e
+    assert main(["stop", "--robot", str(fifo)]) == 2
+    rc = main(["run", str(MISSIONS / "hover.yaml"), "--robot", str(fifo), "--report", str(tmp_path / "r.json"),
+               "--log", str(tmp_path / "r.csv")])
+    err = capsys.readouterr().err.splitlines()
+    assert rc == 2 and err == [refused] * 2, err
+    with pytest.raises(MissionInvalid, match="not a regular file"):
+        load_robot_file(os.devnull)  # a device (/dev/zero is one too)
+
+
+def test_a_robot_file_over_the_size_bound_is_refused(tmp_path: Path) -> None:
+    from aerohumanoid.mission.checkutil import MAX_FILE_BYTES
+
+    f = tmp_path / "robot.yaml"
+    f.write_text(GOOD + "#" * MAX_FILE_BYTES + "\n")
+    with pytest.raises(MissionInvalid) as e:
+        load_robot_file(f)
+    assert str(e.value) == f"{f}:1:1: error: the file is larger than 1024 KiB (a robot file is a YAML text file)"
+
+
+def test_the_limits_the_sitl_tests_and_profile_write_still_load(tmp_path: Path) -> None:
+    """The upper bounds on the waits leave room for what tests/test_sitl_*.py write (a 10 s heartbeat
+    wait, link_hold 4 s with link_land 6 s) and for worlds/sitl/server.py's profile."""
+    from types import SimpleNamespace
+
+    import yaml
+
+    from aerohumanoid.worlds.sitl.server import SitlOptions, profile_text
+
+    f = tmp_path / "robot.yaml"
+    mav = SimpleNamespace(address=("127.0.0.1", 14550))
+    channel = SimpleNamespace(address=("127.0.0.1", 5760), servo_names=["l_shin", "r_shin"])
+    objects = {"plate": {"body": "plate", "size": [0.16, 0.14, 0.06], "mass": 0.06}}
+    f.write_text(profile_text(SitlOptions(signing_key="ab" * 32), mav, channel, objects, "http://127.0.0.1:1/s"))
+    cfg = load_robot_file(f)
+    assert cfg.file == str(f) and cfg.safety.battery_min == 20.0 and cfg.camera is not None
+    doc = yaml.safe_load(f.read_text())
+    doc["flight_unit"]["heartbeat_timeout"] = 10.0
+    doc["safety"].update(link_hold=4.0, link_land=6.0, battery_min=1)
+    f.write_text(yaml.safe_dump(doc))
+    cfg = load_robot_file(f)
+    assert (cfg.flight_unit.heartbeat_timeout, cfg.safety.link_land, cfg.safety.battery_min) == (10.0, 6.0, 1.0)
