@@ -25,6 +25,7 @@ from aerohumanoid.mission.argtypes import whole_number
 
 if TYPE_CHECKING:
     from aerohumanoid.mission.compiler import CompiledMission
+    from aerohumanoid.mission.outputs import StandardOutput
 
 EXIT_INTERRUPTED = 130
 
@@ -535,6 +536,20 @@ def main(argv: Sequence[str] | None = None) -> int:
 
 
 def _main(argv: Sequence[str] | None) -> int:
+    from aerohumanoid.mission.outputs import StandardOutput
+
+    with StandardOutput() as out:  # a failed write of it is one line and exit 1; a closed pipe, quiet 0
+        try:
+            return _command(argv, out)
+        except OSError as e:
+            if (why := out.failure(e)) is None and not isinstance(e, BrokenPipeError):
+                raise
+            if why:
+                _err(f"cannot write standard output: {why}")
+            return 1 if why else 0
+
+
+def _command(argv: Sequence[str] | None, out: StandardOutput) -> int:
     from aerohumanoid.mission.errors import MissionError
 
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -544,7 +559,10 @@ def _main(argv: Sequence[str] | None) -> int:
         if getattr(args, "listed_only", False):  # argv named it otherwise than command_of saw: define all
             parser = build_parser()
             args = parser.parse_args(argv)
-    except SystemExit as e:  # argparse printed its message
+    except SystemExit as e:  # argparse printed its message (--help: on standard output, whose errors it drops)
+        sys.stdout.flush()
+        if out.error is not None:
+            raise out.error from None
         return e.code if isinstance(e.code, int) else 2
     if getattr(args, "func", None) is None:
         parser.print_help(sys.stderr)
@@ -552,18 +570,18 @@ def _main(argv: Sequence[str] | None) -> int:
     if getattr(args, "takes_ctrl_c", False):  # a command that stops cleanly on Ctrl-C itself (sweep)
         _runner_takes_ctrl_c()
     try:
-        return int(args.func(args) or 0)
+        code = int(args.func(args) or 0)
+        sys.stdout.flush()  # what is still buffered fails here, not in the interpreter's flush at exit
+        return code
     except KeyboardInterrupt:
         _err("interrupted")
         return 1
     except MissionError as e:
         print(e, file=sys.stderr)
         return 2
-    except BrokenPipeError:
-        return 0
     except Exception as e:  # a bug: say so in one line; MISSION_DEBUG=1 shows the traceback
-        if os.environ.get("MISSION_DEBUG") or _SIGINT_SEEN:  # or an interrupt an import turned into an error
-            raise
+        if isinstance(e, BrokenPipeError) or e is out.error or os.environ.get("MISSION_DEBUG") or _SIGINT_SEEN:
+            raise  # standard output's (_main says it), or an interrupt an import turned into an error
         _err(f"internal error: {type(e).__name__}: {e} (set MISSION_DEBUG=1 for the traceback)")
         return 2
 

@@ -16,6 +16,10 @@ def cmd_ctl(args: argparse.Namespace) -> int:
     except ControlError as e:
         print(f"mission ctl: error: {e}", file=sys.stderr)
         return 2
+    except OSError as e:  # the sockets' folder ($XDG_RUNTIME_DIR/aerohumanoid) cannot be made or read
+        print(f"mission ctl: error: no running mission found: cannot read the control-socket folder "
+              f"{e.filename or '$XDG_RUNTIME_DIR/aerohumanoid'}: {e.strerror or e}", file=sys.stderr)
+        return 2
     if args.json:
         print(json.dumps(reply))
     elif reply.get("ok"):

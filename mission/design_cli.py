@@ -28,6 +28,8 @@ from aerohumanoid.control.clutch import (
 )
 from aerohumanoid.control.model import build_model
 from aerohumanoid.control.params import DEFAULT_ROBOT_FILE, load_robot_params
+from aerohumanoid.mission.argtypes import whole_number
+from aerohumanoid.mission.outputs import check_outputs
 
 if TYPE_CHECKING:  # control.design imports scipy.optimize (~0.5 s): only `mission design` needs it
     from aerohumanoid.control.design import OrientationDesign, PitchTorqueSet
@@ -47,6 +49,12 @@ Clutch = dict[str, ClutchChoice]
 """mode name ('leg', 'wheel', 'air') -> its clutch design."""
 
 
+MAX_POINTS = 3601
+"""Grid points at most, of --points and --clutch-points (0.05 deg apart over 180 deg): the clutch grid
+costs about a millisecond a point, so 3601 take a few seconds; 10^8 would take days."""
+_points = whole_number(3, MAX_POINTS)
+
+
 def _finite(text: str) -> float:
     try:
         value = float(text)
@@ -54,6 +62,15 @@ def _finite(text: str) -> float:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not math.isfinite(value):
         raise argparse.ArgumentTypeError(f"must be finite, got {text!r}")
+    return value
+
+
+def _pitch(text: str) -> float:
+    """--theta-fu: a flight-unit pitch within THETA_RANGE (rad), the range the orientation design spans."""
+    value = _finite(text)
+    if not THETA_RANGE[0] <= value <= THETA_RANGE[1]:
+        raise argparse.ArgumentTypeError(f"must be between {THETA_RANGE[0]:.6f} and {THETA_RANGE[1]:.6f} rad "
+                                         f"(-pi/2 to pi/2), got {value:g}")
     return value
 
 
@@ -67,18 +84,20 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument("--plot", metavar="PNG", help="write the feasible-torque figure to PNG")
     p.add_argument("--robot", metavar="PARAMS",
                    help="robot parameter YAML: keys of control/robot.yaml replacing the packaged values")
-    p.add_argument("--points", type=int, default=361, help="theta grid points over [-pi/2, pi/2] (default 361)")
+    p.add_argument("--points", type=_points, default=361,
+                   help=f"theta grid points over [-pi/2, pi/2], 3 to {MAX_POINTS} (default 361)")
     p.add_argument("--flat-tol", type=_finite, default=1e-3,
                    help="relative width tolerance under which the curve counts as flat (default 0.001)")
-    p.add_argument("--theta-fu", type=_finite, default=0.0, metavar="RAD",
-                   help="flight-unit pitch for the clutch analysis (default 0: level, the paper's optimum)")
+    p.add_argument("--theta-fu", type=_pitch, default=0.0, metavar="RAD",
+                   help="flight-unit pitch for the clutch analysis, within [-pi/2, pi/2] (default 0: level, "
+                        "the paper's optimum)")
     p.add_argument("--wheel-toe-up", type=_finite, default=DEFAULT_TOE_UP, metavar="RAD",
                    help=f"toe-up pitch of the feet in wheel mode (default {DEFAULT_TOE_UP:.4f} = "
                         f"{math.degrees(DEFAULT_TOE_UP):.1f} deg, the transform behaviour's)")
     p.add_argument("--wheel-tol", type=_finite, default=WHEEL_TOLERANCE, metavar="M",
                    help=f"CoG band around the wheel-contact segment (default {WHEEL_TOLERANCE} m)")
-    p.add_argument("--clutch-points", type=int, default=361,
-                   help="clutch-angle grid points over the clutch's range (default 361)")
+    p.add_argument("--clutch-points", type=_points, default=361,
+                   help=f"clutch-angle grid points over the clutch's range, 3 to {MAX_POINTS} (default 361)")
     p.set_defaults(func=run)
 
 
@@ -98,6 +117,15 @@ def robot_file_error(path: str | None, e: BaseException) -> str:
         lines = [f"  {'.'.join(map(str, err['loc'])) or '(top)'}: {err['msg']}" for err in e.errors()]
         return f"robot file {path or DEFAULT_ROBOT_FILE} has invalid parameters:\n" + "\n".join(lines)
     return f"robot file {path or DEFAULT_ROBOT_FILE}: {e}"
+
+
+def robot_file_inputs(path: str | None) -> dict[str, str | Path]:
+    """The files a robot model is read from, which no output may be (mission/outputs.py): the robot
+    parameter file ``path`` (None: none) and the packaged control/robot.yaml it completes."""
+    inputs: dict[str, str | Path] = {"the packaged robot file": DEFAULT_ROBOT_FILE}
+    if path is not None:
+        inputs["the robot file"] = path
+    return inputs
 
 
 def _fail(message: str) -> int:
@@ -121,14 +149,12 @@ def run(args: argparse.Namespace) -> int:
         return 2
     except ROBOT_FILE_ERRORS as e:
         return _fail(robot_file_error(path, e))
-    if args.points < 3:
-        return _fail("--points must be at least 3")
     if not 0.0 < args.flat_tol < 1.0:
         return _fail("--flat-tol must be in (0, 1)")
-    if args.clutch_points < 3:
-        return _fail("--clutch-points must be at least 3")
     if not args.wheel_tol > 0.0:
         return _fail("--wheel-tol must be positive")
+    if args.plot is not None and (refused := check_outputs(robot_file_inputs(path), {"--plot": args.plot})):
+        return _fail(refused)
     design = optimal_orientation(problem, THETA_RANGE, args.points, args.flat_tol)
     model = build_model(params)
     try:
@@ -142,8 +168,6 @@ def run(args: argparse.Namespace) -> int:
         st = evaluate(model, c.mode, angle, args.theta_fu, args.wheel_toe_up, args.wheel_tol, c.path_from)
         paper[mode] = (angle, st.valid, float(st.margin))
     if args.plot:
-        if Path(args.plot).is_dir():
-            return _fail(f"cannot write plot {args.plot}: it is a directory")
         try:
             plot(design, Path(args.plot), clutch)
         except (OSError, ValueError) as e:  # ValueError: an image format matplotlib does not know

@@ -6,15 +6,22 @@ created, written and removed where none exists; an existing file gets a test lin
 back to its length), and no output may be an input or another output, also
 through a symlink or hard link. A problem is a message, and the command ends with exit 2 before the
 robot moves.
+
+Standard output is watched while a command runs (:class:`StandardOutput`): a write of it that fails
+(a full disk, ``/dev/full``) is one line and exit 1, a closed pipe (``| head``) ends the command
+quietly, never a traceback or an "internal error" (mission/cli.py, ``_main``).
 """
 
 from __future__ import annotations
 
+import contextlib
 import errno
 import os
 import stat
+import sys
 from collections.abc import Mapping
 from pathlib import Path
+from typing import Any
 
 _PROBE = b"aerohumanoid write test\n" * 4
 
@@ -106,3 +113,50 @@ def check_outputs(inputs: Mapping[str, str | Path], outputs: Mapping[str, str | 
         if problem:
             return f"cannot write {what} {path}: {problem}"
     return None
+
+
+class StandardOutput:
+    """``sys.stdout`` while a command runs (``with StandardOutput() as out:``): the same stream, which
+    keeps the error a write or flush of it raised, so that :meth:`failure` tells a full disk or a
+    closed pipe there from a bug."""
+
+    def __init__(self) -> None:
+        self.stream: Any = sys.stdout
+        self.error: OSError | None = None
+
+    def write(self, text: str) -> int:
+        try:
+            return int(self.stream.write(text))
+        except OSError as e:
+            self.error = e
+            raise
+
+    def flush(self) -> None:
+        try:
+            self.stream.flush()
+        except OSError as e:
+            self.error = e
+            raise
+
+    def __getattr__(self, name: str) -> Any:  # isatty, fileno, encoding, ...: the stream's own
+        return getattr(self.stream, name)
+
+    def __enter__(self) -> StandardOutput:
+        sys.stdout = self  # type: ignore[assignment]
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if sys.stdout is self:
+            sys.stdout = self.stream
+
+    def failure(self, e: OSError) -> str | None:
+        """Why standard output could not be written, if ``e`` is its error ("" for a closed pipe: nothing
+        to say), else None. Standard output then goes to the null device: the interpreter's last flush
+        at exit finds nothing to fail on."""
+        if e is not self.error:
+            return None
+        with contextlib.suppress(OSError, ValueError, AttributeError):  # a stream with no descriptor
+            devnull = os.open(os.devnull, os.O_WRONLY)
+            os.dup2(devnull, self.stream.fileno())
+            os.close(devnull)
+        return "" if isinstance(e, BrokenPipeError) else (e.strerror or str(e))

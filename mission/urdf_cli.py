@@ -30,7 +30,8 @@ def run(args: argparse.Namespace) -> int:
     """Write the URDF; 0 on success, 2 on a bad robot file or an unwritable output."""
     from aerohumanoid.control.model import build_model
     from aerohumanoid.control.urdf import robot_urdf
-    from aerohumanoid.mission.design_cli import ROBOT_FILE_ERRORS, robot_file_error
+    from aerohumanoid.mission.design_cli import ROBOT_FILE_ERRORS, robot_file_error, robot_file_inputs
+    from aerohumanoid.mission.outputs import check_outputs
 
     path = args.robot
     from aerohumanoid.mission.errors import MissionInvalid
@@ -43,6 +44,8 @@ def run(args: argparse.Namespace) -> int:
         return 2
     except ROBOT_FILE_ERRORS as e:
         return _fail(robot_file_error(path, e))
+    if args.output is not None and (refused := check_outputs(robot_file_inputs(path), {"-o": args.output})):
+        return _fail(refused)  # never over an input (mission/outputs.py)
     text = robot_urdf(build_model(params))
     if not args.output:
         sys.stdout.write(text)
