@@ -555,6 +555,8 @@ def _command(argv: Sequence[str] | None, out: StandardOutput) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     parser = build_parser(command_of(argv), only=True)
     try:
+        if bad := next((a for a in argv if a.startswith("--") and a.partition("=")[2] == "--"), None):
+            parser.error(f"argument {bad[:-3]}: expected one argument")  # argparse passes it on as []
         args = parser.parse_args(argv)
         if getattr(args, "listed_only", False):  # argv named it otherwise than command_of saw: define all
             parser = build_parser()

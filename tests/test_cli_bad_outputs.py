@@ -161,3 +161,14 @@ def test_ctl_with_an_unusable_socket_folder_says_no_run_is_found(tmp_path: Path,
         assert main(["ctl", "status"]) == none_found == 2
         _one_error(capsys.readouterr().err, "mission ctl: error: no running mission found",
                    f"{folder / 'aerohumanoid'}")
+
+
+@pytest.mark.parametrize("argv", [["design", "--theta-fu=--"], ["run", "m.yaml", "--seed=--"],
+                                  ["sweep", "m.yaml", "--runs=--"]])
+def test_an_option_given_dashes_as_its_value_is_a_usage_error(argv: list[str],
+                                                               capsys: pytest.CaptureFixture[str]) -> None:
+    """``--opt=--``: Python's argparse hands the option an empty list without calling its type (an internal
+    error later); it is the usage error that ``--opt --`` is."""
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert f"error: argument {argv[-1][:-3]}: expected one argument" in err and "internal error" not in err, err
