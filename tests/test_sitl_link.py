@@ -56,13 +56,13 @@ def test_ground_station_watches_and_only_the_signed_runner_commands(tmp_path):
 
 
 def test_preflight_refuses_a_silent_servo_and_an_untracked_robot(tmp_path, capsys):
-    with sitl(tmp_path, "--dead-servo", "l_knee", "--untracked", "aerohumanoid") as s:
+    with sitl(tmp_path, "--dead-servo", "l_shin", "--untracked", "aerohumanoid") as s:
         rc = main(["run", str(hover_mission(tmp_path)), "--robot", str(s.profile), "--report",
                    str(tmp_path / "r.json"), "--log", str(tmp_path / "r.csv")])
         time.sleep(0.3)
     err = capsys.readouterr().err
     assert rc == 2
-    assert "l_knee" in err and "rigid body 'aerohumanoid'" in err and "nothing armed" in err
+    assert "l_shin" in err and "rigid body 'aerohumanoid'" in err and "nothing armed" in err
     rows = s.rows()
     assert all(r["armed"] == "0" and float(r["thrust"]) == 0 for r in rows)
     xyz = column(rows, "x", "y", "z")

@@ -31,9 +31,17 @@ import numpy as np
 
 from aerohumanoid.robot.wire import rpy_to_xyzw
 from aerohumanoid.worlds.sim import SimRobot
+from aerohumanoid.worlds.sitl.limits import ROBOT_BODY
 
-ROBOT_BODY = "aerohumanoid"
-"""The robot's rigid-body name in the SITL's motion capture."""
+
+def servo_names(robot: SimRobot) -> list[str]:
+    """The H7 board's servos of ``robot`` (not the flight unit's), in the model's order."""
+    return [lk.name for lk in robot._actuated]
+
+
+def tracked_bodies(robot: SimRobot) -> list[str]:
+    """The rigid bodies the SITL's motion capture reports: the robot, then each world object with a pose."""
+    return [ROBOT_BODY, *(name for name, obj in robot.world_objects.items() if hasattr(obj, "pose"))]
 
 
 @dataclass
@@ -56,7 +64,7 @@ class ChannelServer:
         self.conns: list[_Conn] = []
         self.dead = dead_servos
         self.untracked = untracked
-        self.servo_names = [lk.name for lk in robot._actuated]  # the H7's servos (not the flight unit's)
+        self.servo_names = servo_names(robot)
         self.hold = False
         """Servo torque on; free (the start, like the board's at power-up) drops joint targets."""
         self.dropped = 0

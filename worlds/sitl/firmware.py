@@ -23,6 +23,7 @@ from aerohumanoid.robot import wire
 from aerohumanoid.robot.config import Safety
 from aerohumanoid.robot.wire import mavlink
 from aerohumanoid.worlds.sim import SimRobot
+from aerohumanoid.worlds.sitl.limits import VOLTAGE_MAX
 from aerohumanoid.worlds.sitl.mavserver import MavServer
 
 ACCEL_NOISE = 0.05
@@ -346,7 +347,8 @@ class Firmware:
         if now - self._last_status >= 0.5:
             self._last_status = now
             pct = int(max(0.0, min(100.0, (self.battery - 19.8) / (25.2 - 19.8) * 100)))
-            srv.send(mavlink.MAVLink_sys_status_message(0, 0, 0, 0, int(self.battery * 1000), -1, pct,
+            mv = min(max(round(self.battery * 1000), 0), round(VOLTAGE_MAX * 1000))  # the wire's uint16 mV
+            srv.send(mavlink.MAVLink_sys_status_message(0, 0, 0, 0, mv, -1, pct,
                                                         0, 0, 0, 0, 0, 0))
 
     def heartbeat(self, now: float) -> None:

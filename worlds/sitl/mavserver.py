@@ -38,7 +38,11 @@ class MavServer:
     def __init__(self, host: str, port: int, *, system_id: int, runner_system_id: int,
                  key: bytes | None = None) -> None:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        self.sock.bind((host, port))
+        try:
+            self.sock.bind((host, port))
+        except BaseException:  # a busy port, an address not this machine's, a name that does not resolve
+            self.sock.close()
+            raise
         self.sock.setblocking(False)
         self.address: tuple[str, int] = self.sock.getsockname()
         self.runner_system_id = runner_system_id

@@ -17,17 +17,19 @@ import os
 import selectors
 import signal
 import time
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
 from aerohumanoid.control.params import load_robot_params
 from aerohumanoid.robot.config import Safety
 from aerohumanoid.robot.wire import FLIGHT_NAMES, FLIGHT_UNIT_SYSID, RUNNER_SYSID
-from aerohumanoid.worlds.sitl.channel import ROBOT_BODY, ChannelServer
+from aerohumanoid.worlds.sitl.channel import ROBOT_BODY, ChannelServer, servo_names, tracked_bodies
 from aerohumanoid.worlds.sitl.firmware import Firmware
+from aerohumanoid.worlds.sitl.limits import CAMERA_MAX_AGE, profile_temporary
 from aerohumanoid.worlds.sitl.mavserver import MavServer
 from aerohumanoid.worlds.sitl.render import LATENCY
 
@@ -35,11 +37,6 @@ TRUTH_COLUMNS = ("t", "wall", "monotonic", "x", "y", "z", "roll", "pitch", "yaw"
                  "thrust", "contact_left", "contact_right", "mode")
 """The ground-truth CSV: robot time, wall s since start, time.monotonic(), the CoG frame's true pose
 (m, rad) and velocity (m/s), the unit's armed flag and flight mode, total thrust (N), true foot forces (N)."""
-
-
-CAMERA_MAX_AGE = 5.0
-"""s, the profile's camera.max_age: on a loaded machine the render process may pause for seconds; a
-late pair is still posed by the state it was taken in (docs/robot.md, "The head camera")."""
 
 
 @dataclass
@@ -95,8 +92,51 @@ class _Stop:
         self.signal = signum
 
 
+_S = TypeVar("_S")
+
+
+class SitlRefused(Exception):
+    """The SITL cannot start as asked (:attr:`code` the exit code): a fault names a servo or a body the
+    world lacks (2), an address cannot be listened on or the camera does not start (1). Whatever was
+    built is closed again and neither the profile nor the truth is written."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
+def _check_faults(robot: Any, opts: SitlOptions) -> None:
+    """Every ``--dead-servo`` names a servo and every ``--untracked`` a tracked body of this world: an
+    unknown name would inject no fault, and a fault test would pass for nothing."""
+    for option, what, known in (("--dead-servo", ("servo", "servos"), servo_names(robot)),
+                                ("--untracked", ("tracked body", "tracked bodies"), tracked_bodies(robot))):
+        given = opts.dead_servos if option == "--dead-servo" else opts.untracked
+        unknown = sorted(set(given) - set(known))
+        if unknown:
+            raise SitlRefused(f"{option} {unknown[0]}: world '{opts.world}' has no such {what[0]} "
+                              f"(its {what[1]}: {', '.join(known)})", 2)
+
+
+def _listening(what: str, make: Callable[[], _S]) -> _S:
+    """``make()``, a server binding its socket; an address that cannot be used is a :class:`SitlRefused`."""
+    try:
+        return make()
+    except (OSError, OverflowError) as e:  # a name that does not resolve, an address not ours, a busy port
+        raise SitlRefused(f"cannot listen on {what}: {getattr(e, 'strerror', None) or e}", 1) from None
+
+
+def _close_all(parts: list[Any]) -> None:
+    """Close what a start that failed had built, the newest first."""
+    for part in reversed(parts):
+        try:
+            (getattr(part, "close", None) or part.stop)()
+        except Exception:
+            pass
+
+
 def serve(opts: SitlOptions) -> int:
-    """Run the SITL until a signal (or ``opts.duration``); returns the exit code.
+    """Run the SITL until a signal (or ``opts.duration``); returns the exit code. Raises
+    :class:`SitlRefused` if it cannot start, before the profile or the truth is written.
 
     Longer than most functions here: it is the server's whole life in order (build, listen, write
     the profile, the real-time loop, the summary at exit), which reads best in one place."""
@@ -109,31 +149,46 @@ def serve(opts: SitlOptions) -> int:
 
         calibration = load_calibration()  # the shipped head camera: the profile names no other
     robot = create(opts.world, opts.world_params, params, seed=opts.seed, camera=calibration)
-    camera = None
-    if opts.camera_fps:  # rendered in a process of its own: the loop only publishes the poses (render.py)
-        from aerohumanoid.worlds.sitl.render import RenderedCamera
+    parts: list[Any] = [robot]
+    truth_file = None
+    try:
+        _check_faults(robot, opts)
+        key = bytes.fromhex(opts.signing_key) if opts.signing_key else None
+        mav = _listening(f"udp:{opts.host}:{opts.port}", lambda: MavServer(
+            opts.host, opts.port, system_id=FLIGHT_UNIT_SYSID, runner_system_id=opts.runner_system_id, key=key))
+        parts.append(mav)
+        camera = None
+        if opts.camera_fps:  # rendered in a process of its own: the loop only publishes the poses (render.py)
+            from aerohumanoid.worlds.sitl.render import RenderedCamera
 
-        camera = RenderedCamera(robot, opts.world, opts.world_params, opts.seed, opts.camera_fps, opts.host)
-    key = bytes.fromhex(opts.signing_key) if opts.signing_key else None
-    mav = MavServer(opts.host, opts.port, system_id=FLIGHT_UNIT_SYSID, runner_system_id=opts.runner_system_id,
-                    key=key)
-    channel = ChannelServer(robot, opts.host, 0, dead_servos=opts.dead_servos, untracked=opts.untracked)
-    fw = Firmware(robot, mav, opts.safety, battery=opts.battery, seed=opts.seed)
-    channel.t0 = fw.t0  # one clock for the unit's events and the servos'
-    objects = {name: {"body": name, "size": list(o.size), "mass": o.mass}
-               for name, o in robot.world_objects.items() if hasattr(o, "pose")}
+            try:
+                camera = RenderedCamera(robot, opts.world, opts.world_params, opts.seed, opts.camera_fps, opts.host)
+            except (RuntimeError, OSError) as e:
+                raise SitlRefused(f"cannot start the head camera: {e}", 1) from None
+            parts.append(camera)
+        channel = _listening(f"tcp:{opts.host}:0 (the servos' and mocap's channel)", lambda: ChannelServer(
+            robot, opts.host, 0, dead_servos=opts.dead_servos, untracked=opts.untracked))
+        parts.append(channel)
+        fw = Firmware(robot, mav, opts.safety, battery=opts.battery, seed=opts.seed)
+        channel.t0 = fw.t0  # one clock for the unit's events and the servos'
+        objects = {name: {"body": name, "size": list(o.size), "mass": o.mass}
+                   for name, o in robot.world_objects.items() if hasattr(o, "pose")}
+        truth_file = _open_truth(opts.truth)
+        writer = csv.writer(truth_file) if truth_file else None
+        if writer:
+            writer.writerow(TRUTH_COLUMNS)
+        if opts.profile:
+            _write_profile(opts.profile, profile_text(opts, mav, channel, objects, camera.url if camera else None))
+    except BaseException:
+        if truth_file is not None:
+            truth_file.close()
+            Path(truth_file.name).unlink(missing_ok=True)
+        _close_all(parts)
+        raise
     stop = _Stop()
     old = {s: signal.signal(s, stop) for s in (signal.SIGINT, signal.SIGTERM)}
     sel = selectors.DefaultSelector()
     sel.register(mav.sock, selectors.EVENT_READ)
-    truth_file = open(opts.truth, "w", newline="", encoding="utf-8") if opts.truth else None  # noqa: SIM115
-    writer = csv.writer(truth_file) if truth_file else None
-    if writer:
-        writer.writerow(TRUTH_COLUMNS)
-    if opts.profile:
-        tmp = opts.profile.with_suffix(opts.profile.suffix + ".tmp")
-        tmp.write_text(profile_text(opts, mav, channel, objects, camera.url if camera else None), encoding="utf-8")
-        os.replace(tmp, opts.profile)
     print(f"sitl: world '{opts.world}', MAVLink udp:{mav.address[0]}:{mav.address[1]}, "
           f"channel tcp://{channel.address[0]}:{channel.address[1]}" + (f", profile {opts.profile}" if opts.profile
                                                                        else ""), flush=True)
@@ -179,6 +234,27 @@ def serve(opts: SitlOptions) -> int:
     print(f"sitl: stopped after {time.monotonic() - t_start:.1f} s ({overruns} overruns, "
           f"{mav.rejected} messages rejected)", flush=True)
     return 0
+
+
+def _open_truth(path: Path | None) -> Any:
+    """The truth CSV open for writing, or None without ``--truth`` (probed before the start: mission/robot_cli.py)."""
+    if path is None:
+        return None
+    try:
+        return open(path, "w", newline="", encoding="utf-8")  # noqa: SIM115 - closed at the loop's end
+    except OSError as e:
+        raise SitlRefused(f"cannot write --truth {path}: {e.strerror or e}", 2) from None
+
+
+def _write_profile(path: Path, text: str) -> None:
+    """Write the profile atomically: a temporary file beside it (``FILE.tmp``), then renamed over it."""
+    tmp = profile_temporary(path)
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise SitlRefused(f"cannot write --profile {path}: {e.strerror or e}", 2) from None
 
 
 def _wait(sel: selectors.BaseSelector, mav: MavServer, fw: Firmware, channel: ChannelServer, deadline: float) -> None:
