@@ -19,7 +19,7 @@ import errno
 import os
 import stat
 import sys
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -90,10 +90,12 @@ def same_file(a: Path, b: Path) -> bool:
     return os.path.normcase(os.path.realpath(a)) == os.path.normcase(os.path.realpath(b))
 
 
-def check_outputs(inputs: Mapping[str, str | Path], outputs: Mapping[str, str | Path]) -> str | None:
+def check_outputs(inputs: Mapping[str, str | Path], outputs: Mapping[str, str | Path],
+                  unprobed: Collection[str] = ()) -> str | None:
     """The first problem with ``outputs`` (what → path) given ``inputs`` (what → path), or None.
 
-    ``what`` names the option in the message (``"--log"``, ``"the mission file"``)."""
+    ``what`` names the option in the message (``"--log"``, ``"the mission file"``). Outputs named in
+    ``unprobed`` are checked against the others but not written to (one whose appearing is a signal)."""
     outs = {what: Path(p) for what, p in outputs.items()}
     for what, p in outputs.items():
         if str(p).strip() == "":
@@ -109,7 +111,7 @@ def check_outputs(inputs: Mapping[str, str | Path], outputs: Mapping[str, str | 
                 return f"{what} and {other_what} are the same file ({path}): one would overwrite the other"
         seen.append((what, path))
     for what, path in outs.items():
-        problem = probe(path)
+        problem = None if what in unprobed else probe(path)
         if problem:
             return f"cannot write {what} {path}: {problem}"
     return None

@@ -113,16 +113,19 @@ def sitl_outputs(profile: str | None, truth: str | None) -> str | None:
     from aerohumanoid.mission.outputs import check_outputs
 
     outputs: dict[str, str | Path] = {}
+    unprobed: list[str] = []
     if profile is not None:
         outputs["--profile"] = profile
         try:
             outputs["--profile's temporary file"] = profile_temporary(Path(profile))
+            if not Path(profile).exists():  # the profile appearing says the SITL is ready: not even a probe
+                unprobed.append("--profile")  # there (its temporary file, renamed over it, is probed)
         except ValueError:  # no file name ("", "/", "a/.."): --profile itself is refused for that
             pass
     if truth is not None:
         outputs["--truth"] = truth
         outputs["--truth's summary"] = truth + ".json"
-    return check_outputs({}, outputs)
+    return check_outputs({}, outputs, unprobed)
 
 
 def cmd_sitl(args: argparse.Namespace) -> int:

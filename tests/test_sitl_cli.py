@@ -244,3 +244,19 @@ def test_stop_says_why_it_cannot_reach_the_unit(tmp_path, capsys, link, said):
     assert main(["stop", "--robot", str(robot)]) == 1
     assert one_error(capsys).startswith(f"mission: error: cannot reach the flight unit at {link}: {said}")
     assert time.monotonic() - start < 5.0
+
+
+def test_the_profile_is_not_probed_where_its_appearing_says_the_sitl_is_ready(tmp_path, monkeypatch):
+    """A client waits for the profile to exist, then reads it: a probe writing a test line there before
+    the start was read as the profile (tests/sitl_helpers.py saw 'aerohumanoid write test' lines). Its
+    temporary file, renamed over it, is probed instead; the truth still is."""
+    from aerohumanoid.mission import outputs
+    from aerohumanoid.mission.robot_cli import sitl_outputs
+
+    probed: list[Path] = []
+    real = outputs.probe
+    monkeypatch.setattr(outputs, "probe", lambda p: probed.append(Path(p)) or real(p))
+    profile, truth = tmp_path / "robot.yaml", tmp_path / "truth.csv"
+    assert sitl_outputs(str(profile), str(truth)) is None
+    assert profile not in probed and truth in probed and any(p.name.startswith("robot.yaml") for p in probed)
+    assert not profile.exists()
