@@ -520,12 +520,12 @@ def _strict_world_params(c: _Checker, m: Mission, wparams: Node | None, before: 
     model = WORLD_PARAMS.get(m.world)
     if model is None or wparams is None or wparams.kind != "map":
         return
-    found = [(walk_loc(wparams, loc)[0], loc, msg) for loc, msg in coercions(model, plain(wparams))]
+    found = [(*walk_loc(wparams, loc)[:2], msg) for loc, msg in coercions(model, plain(wparams))]
     found = [f for f in found if id(f[0]) not in c.bad_refs]  # an unresolved ${...} was reported
     places = {(n.line, n.col) for n, _, _ in found}
     c.errors[before:] = [e for e in c.errors[before:] if (e.line, e.col) not in places]
-    for node, loc, msg in found:
-        c.err(node, f"world_params: '{'.'.join(map(str, loc))}': {msg}")
+    for node, walked, msg in found:  # named as the model's own errors are ('plate.size[1]')
+        c.err(node, f"world_params: '{'.'.join(walked)}': {msg}")
 
 
 @functools.lru_cache(maxsize=1)

@@ -58,6 +58,8 @@ def _problem(ann: Any, v: Any) -> str | None:
 
 
 def _options(ann: Any) -> list[Any]:
+    while typing.get_origin(ann) is typing.Annotated:  # Annotated[float, ...] inside a tuple: pydantic strips
+        ann = typing.get_args(ann)[0]  # it from a field's own annotation only
     origin = typing.get_origin(ann)
     if origin is typing.Union or origin is types.UnionType:
         return [a for a in typing.get_args(ann) if a is not type(None)]

@@ -511,6 +511,12 @@ def test_world_params_follow_the_number_rule_too():
     assert [(e.line, e.col, e.message.split(" (")[0]) for e in errs] == [
         (3, 29, "world_params: 'marker.id': expected a number, got text '7'"),
         (3, 52, "world_params: 'wall': expected true or false, got 'yes'")]
+    # inside a tuple of numbers too (a Real there is Annotated, which pydantic leaves on a tuple's items)
+    text = ("mission: x\nworld: wall\nworld_params: {marker: {position: ['1.5', 0, 1.2]}, plate: {size: [0.16, 0.14, "
+            "'0.06']}}\nsteps: [{wait: {seconds: 1}}]\n")
+    assert [(e.col, e.message.split(" (")[0]) for e in text_errors(text)] == [
+        (36, "world_params: 'marker.position[0]': expected a number, got text '1.5'"),
+        (80, "world_params: 'plate.size[2]': expected a number, got text '0.06'")]
 
 
 def test_a_walk_or_a_retry_too_large_to_end_is_refused_at_its_place():
