@@ -236,6 +236,9 @@ def robot_backend(file: str, mission: Any) -> Any:
     except MissionInvalid as e:
         print(e, file=sys.stderr)
         return 2
+    if problem := link_problem(cfg.flight_unit.link):  # not a silent unit: an address that cannot be used
+        _err(f"cannot reach the robot at {cfg.flight_unit.link}: {problem}")
+        return 1
     try:
         from aerohumanoid.robot.preflight import PreflightFailed, connect
     except ImportError as e:

@@ -246,6 +246,21 @@ def test_stop_says_why_it_cannot_reach_the_unit(tmp_path, capsys, link, said):
     assert time.monotonic() - start < 5.0
 
 
+@pytest.mark.parametrize("link, said", [
+    ("udpout:127.0.0.1:99999", "port 99999 is out of range (0 to 65535)"),
+    ("udpout:no.such.host.invalid:5", "the name 'no.such.host.invalid' does not resolve"),
+])
+def test_run_says_why_it_cannot_reach_the_robot(tmp_path, capsys, link, said):
+    """``mission run --robot``: an address that cannot be used is said as such, not as a unit that sent
+    no HEARTBEAT (after its timeout)."""
+    robot, mission = tmp_path / "robot.yaml", tmp_path / "m.yaml"
+    robot.write_text(ROBOT.format(link=link))
+    mission.write_text("mission: m\nsteps:\n  - wait: {seconds: 1}\n")
+    assert main(["run", str(mission), "--robot", str(robot), "--report", str(tmp_path / "r.json"),
+                 "--log", str(tmp_path / "r.csv")]) == 1
+    assert one_error(capsys).startswith(f"mission: error: cannot reach the robot at {link}: {said}")
+
+
 def test_the_profile_is_not_probed_where_its_appearing_says_the_sitl_is_ready(tmp_path, monkeypatch):
     """A client waits for the profile to exist, then reads it: a probe writing a test line there before
     the start was read as the profile (tests/sitl_helpers.py saw 'aerohumanoid write test' lines). Its
