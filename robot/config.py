@@ -60,6 +60,9 @@ unit that does not answer before it says so (10 times the default's 3 s)."""
 BATTERY_MIN_LOW = 1.0
 """V, the lowest safety.battery_min: a lower one checks nothing, and one under float32's range is sent to
 the unit as 0 (AH_BATT_MIN is REAL32), which the unit refuses as the file's check refuses it."""
+LAND_SPEED_MIN = 0.05
+"""m/s, the slowest descent safety.land_speed may ask (50 s from 2.5 m; a smaller one may be 0 as the
+unit's 32-bit float)."""
 LAND_SPEED_MAX = 1.5
 """m/s, the fastest descent safety.land_speed may ask of the unit's own landing."""
 OBJECT_SIZE_MAX = 2.0
@@ -111,6 +114,11 @@ class _Problems(ValueError):
     def __init__(self, items: list[tuple[tuple[str | int, ...], str]]) -> None:
         super().__init__("; ".join(f"{'.'.join(map(str, k))}: {m}" if k else m for k, m in items))
         self.items = items
+
+
+def _given(what: str) -> AfterValidator:
+    """A text field that must name something: empty or blank is refused (it failed later, or silently)."""
+    return _within(lambda v: bool(v.strip()), f"empty: {what} is needed")
 
 
 class _Strict(BaseModel):
@@ -180,7 +188,8 @@ class Servos(_Strict):
     """The STM32H7 board with the KRS servos and the foot force sensors."""
 
     driver: Literal["rcb4", "sitl"] = "rcb4"
-    port: str = Field(description="serial device (rcb4) or tcp://HOST:PORT (sitl)")
+    port: Annotated[str, _given("a serial device or tcp://HOST:PORT")] = Field(
+        description="serial device (rcb4) or tcp://HOST:PORT (sitl)")
     baud: Int = Field(1250000, gt=0)
     joints: dict[str, JointMap] = Field(default_factory=dict, description="joint name → servo")
     grippers: tuple[str, ...] = Field(("l_finger", "r_finger"),
@@ -235,7 +244,8 @@ class Camera(_Strict):
 class MocapObject(_Strict):
     """An object tracked by motion capture, as behaviours see it (``ctx.world_objects``)."""
 
-    body: str = Field(description="its rigid-body name in the motion-capture system")
+    body: Annotated[str, _given("its rigid-body name")] = Field(
+        description="its rigid-body name in the motion-capture system")
     size: tuple[Extent, Extent, Extent] = Field(description="m, full extents along the object's x, y, z")
     mass: Annotated[Float, _within(lambda v: v <= OBJECT_MASS_MAX, f"{{v:g}} kg is over {OBJECT_MASS_MAX:g} kg, "
                                    "more than this robot could carry (kilograms, not grams)")] = Field(
@@ -247,8 +257,9 @@ class Mocap(_Strict):
 
     driver: str = Field("vicon", description="motioncapture's system type (vicon, optitrack, qualisys, ...) "
                                              "or sitl")
-    hostname: str = Field(description="the mocap server (motioncapture) or tcp://HOST:PORT (sitl)")
-    robot_body: str = Field(description="the robot's rigid-body name")
+    hostname: Annotated[str, _given("the mocap server's host name")] = Field(
+        description="the mocap server (motioncapture) or tcp://HOST:PORT (sitl)")
+    robot_body: Annotated[str, _given("the robot's rigid-body name")] = Field(description="the robot's rigid-body name")
     objects: dict[str, MocapObject] = Field(default_factory=dict, description="object name → rigid body")
     max_age: Annotated[Float, _within(lambda v: v <= MOCAP_AGE_MAX, f"{{v:g}} s is over the flight unit's own "
                                       f"{MOCAP_AGE_MAX:g} s limit on a pose's age (seconds, not milliseconds)")] = (
@@ -302,8 +313,10 @@ class Safety(_Strict):
                                         "milliseconds)")] = Field(
         3.0, gt=0, description="s without a setpoint before it lands and disarms")
     land_speed: Annotated[Float, _within(lambda v: v <= LAND_SPEED_MAX, f"{{v:g}} m/s is over {LAND_SPEED_MAX:g} "
-                                         "m/s (metres per second, not cm/s)")] = Field(
-        0.7, gt=0, description="m/s, descent of the flight unit's own landing")
+                                         "m/s (metres per second, not cm/s)"), _within(
+        lambda v: v >= LAND_SPEED_MIN, f"{{v:g}} m/s is under {LAND_SPEED_MIN:g} m/s: the unit's own landing "
+        "from the fence's top would take minutes")] = Field(0.7, description="m/s, descent of the flight unit's own "
+                                                                     "landing")
 
     @model_validator(mode="after")
     def _order(self) -> Safety:

@@ -194,6 +194,13 @@ CASES = [
     ("mocap:\n", "safety:\n  battery_min: 1.0e-50\nmocap:\n", "battery_min",
      "safety.battery_min: 1e-50 V is under 1 V"),
     ("mocap:\n", "safety:\n  battery_min: 0\nmocap:\n", "battery_min", "safety.battery_min: 0 V is under 1 V"),
+    # 10: names that name something; a land speed the unit's 32-bit float holds and that lands
+    ("robot_body: aerohumanoid\n", 'robot_body: " "\n', "robot_body", "mocap.robot_body: empty"),
+    ('  port: "tcp://127.0.0.1:1"', '  port: ""', "port", "servos.port: empty"),
+    ('  hostname: "tcp://127.0.0.1:1"', '  hostname: ""', "hostname", "mocap.hostname: empty"),
+    ("{body: plate,", '{body: "",', 'body: "",', "mocap.objects.plate.body: empty"),
+    ("mocap:\n", "safety:\n  land_speed: 1.0e-50\nmocap:\n", "land_speed",
+     "safety.land_speed: 1e-50 m/s is under 0.05 m/s"),
     # 9: the loader's own `file` is no key of the file
     ("mocap:\n", "file: whatever\nmocap:\n", "file: whatever", "file: Extra inputs are not permitted"),
 ]
