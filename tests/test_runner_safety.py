@@ -158,6 +158,8 @@ def test_sigterm_and_sighup_act_like_ctrl_c_and_land(tmp_path, sig):
     proc.send_signal(sig)
     out, err = proc.communicate(timeout=120)
     assert proc.returncode == 1, err
+    # it once (1 run in ~50) exited 1 with no report: say what it printed if that happens again
+    assert (tmp_path / "run.json").exists(), f"no report; stdout ends {out[-2000:]!r}; stderr {err[-2000:]!r}"
     report = json.loads((tmp_path / "run.json").read_text())
     assert report["outcome"] == "aborted"
     names = [(s["name"], s["outcome"]) for s in report["steps"]]
