@@ -160,11 +160,11 @@ class Runner:
                     try:
                         check()  # a stop signal Python lost, if any (mission/signals.py)
                         self._tick()
+                        self._progress(status)  # in the try: a signal that came late in the tick is raised here
                     except KeyboardInterrupt as e:
                         self._interrupt(taken(e))
                     except Exception as e:  # a bug of the runner or compiler: still leave a log and report
                         self._fatal(f"internal error: {type(e).__name__}: {e}")
-                    self._progress(status)
                 with held():  # a stop signal now waits until the log and the report are written
                     self._close_outputs(status)
                     return self._finish()

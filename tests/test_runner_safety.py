@@ -116,6 +116,27 @@ def test_pause_holds_the_step_and_its_timeout_does_not_count_paused_time(tmp_pat
     assert "paused" in out.getvalue() and "resumed after 0.50 s" in out.getvalue()
 
 
+def test_a_stop_signal_between_two_ticks_is_the_runs_not_an_escape(tmp_path, monkeypatch):
+    """SIGTERM raised in the runner's bookkeeping between two ticks (its progress line) stops the run like
+    one in a tick: the fallback runs and the report is written. It escaped the run's loop, which ended
+    with no report and the CLI's bare "interrupted" (seen in CI, about 1 run in 20)."""
+    from aerohumanoid.mission import runner as runner_mod
+
+    real, sent = runner_mod.Runner._progress, []
+
+    def progress(self, status):
+        if self.backend.ticks == 20 and not sent:
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGTERM)  # its handler runs at the next bytecode boundary, here
+        return real(self, status)
+
+    monkeypatch.setattr(runner_mod.Runner, "_progress", progress)
+    result, *_ = run("mission: a\nsteps:\n  - forever: {}\n", tmp_path, StubRobot())
+    assert sent and result.outcome == "aborted"
+    assert ("fallback/safe_stop", "succeeded") in steps_of(result)
+    assert json.loads((tmp_path / "run.json").read_text())["outcome"] == "aborted"
+
+
 def test_operator_abort_runs_the_fallback(tmp_path):
     def operator(robot):
         if robot.ticks == 5:
