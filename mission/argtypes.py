@@ -4,7 +4,11 @@ bad one is argparse's one-line usage error (exit 2), never a traceback later."""
 from __future__ import annotations
 
 import argparse
+import math
 from collections.abc import Callable
+
+SEED_MAX = 2**32 - 1
+"""The largest seed of a run (numpy's seeds are 32-bit here): `--seed`, a scenario's, a replayed report's."""
 
 
 def whole_number(lo: int, hi: int | None = None, rule: str = "") -> Callable[[str], int]:
@@ -22,3 +26,23 @@ def whole_number(lo: int, hi: int | None = None, rule: str = "") -> Callable[[st
         return value
 
     return parse
+
+
+def real_number(lo: float, hi: float | None, rule: str) -> Callable[[str], float]:
+    """A finite number from ``lo`` to ``hi`` (inclusive; None: no top); ``rule`` says the range in the
+    error."""
+
+    def parse(text: str) -> float:
+        try:
+            value = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+        if not (math.isfinite(value) and value >= lo and (hi is None or value <= hi)):
+            raise argparse.ArgumentTypeError(f"{rule}, got {text}")
+        return value
+
+    return parse
+
+
+seed = whole_number(0, SEED_MAX, rule="must be between 0 and 2**32 - 1")
+"""``--seed`` of every command that takes one."""

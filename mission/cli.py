@@ -21,7 +21,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from aerohumanoid.mission.argtypes import whole_number
+from aerohumanoid.mission.argtypes import seed
 
 if TYPE_CHECKING:
     from aerohumanoid.mission.compiler import CompiledMission
@@ -134,9 +134,6 @@ def _outputs_ok(inputs: dict[str, str | Path], outputs: dict[str, str | Path]) -
         return False
     return True
 
-
-_seed = whole_number(0, 2**32 - 1, rule="must be between 0 and 2**32 - 1")
-"""--seed: what numpy's generators take."""
 
 
 def cmd_run(args: argparse.Namespace) -> int:
@@ -465,7 +462,7 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
         p.add_argument("--replay", metavar="REPORT", help="run a run of this report again: its mission file, seed "
                        "and --set (docs/missions.md)")
         p.add_argument("--gui", action="store_true", help="open the PyBullet window")
-        p.add_argument("--seed", type=_seed, default=None, help="seed of sensor noise etc. (default 0)")
+        p.add_argument("--seed", type=seed, default=None, help="seed of sensor noise etc. (default 0)")
         p.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a mission parameter")
         p.add_argument("--report", metavar="PATH", help="report JSON (default runs/<mission>-<time>.json)")
         p.add_argument("--log", metavar="PATH", help="log CSV (default runs/<mission>-<time>.csv)")

@@ -28,7 +28,7 @@ from aerohumanoid.control.clutch import (
 )
 from aerohumanoid.control.model import build_model
 from aerohumanoid.control.params import DEFAULT_ROBOT_FILE, load_robot_params
-from aerohumanoid.mission.argtypes import whole_number
+from aerohumanoid.mission.argtypes import real_number, whole_number
 from aerohumanoid.mission.outputs import check_outputs
 
 if TYPE_CHECKING:  # control.design imports scipy.optimize (~0.5 s): only `mission design` needs it
@@ -65,13 +65,9 @@ def _finite(text: str) -> float:
     return value
 
 
-def _pitch(text: str) -> float:
-    """--theta-fu: a flight-unit pitch within THETA_RANGE (rad), the range the orientation design spans."""
-    value = _finite(text)
-    if not THETA_RANGE[0] <= value <= THETA_RANGE[1]:
-        raise argparse.ArgumentTypeError(f"must be between {THETA_RANGE[0]:.6f} and {THETA_RANGE[1]:.6f} rad "
-                                         f"(-pi/2 to pi/2), got {value:g}")
-    return value
+_pitch = real_number(THETA_RANGE[0], THETA_RANGE[1], f"must be between {THETA_RANGE[0]:.6f} and "
+                     f"{THETA_RANGE[1]:.6f} rad (-pi/2 to pi/2)")
+"""--theta-fu: a flight-unit pitch within THETA_RANGE (rad), the range the orientation design spans."""
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

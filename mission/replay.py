@@ -18,6 +18,8 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from aerohumanoid.mission.argtypes import SEED_MAX
+
 SECTION = "run"
 
 
@@ -78,7 +80,7 @@ def apply(args: argparse.Namespace) -> int | None:
              "or not a run's report)")
         return 2
     seed, sets = run.get("seed"), run.get("set")
-    if type(seed) is not int or not 0 <= seed < 2**32:
+    if type(seed) is not int or not 0 <= seed <= SEED_MAX:
         _err(f"{path}: '{SECTION}.seed' must be a whole number from 0 to 2**32 - 1 (got {seed!r:.40})")
         return 2
     if not isinstance(sets, list) or not all(isinstance(x, str) for x in sets):

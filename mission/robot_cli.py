@@ -3,16 +3,15 @@
 from __future__ import annotations
 
 import argparse
-import math
 import re
 import signal
 import socket
 import sys
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
-from aerohumanoid.mission.cli import _seed
+from aerohumanoid.mission.argtypes import real_number, seed
 from aerohumanoid.mission.errors import MissionInvalid, one_line
 from aerohumanoid.worlds.sitl.limits import (
     BATTERY_MAX,
@@ -27,25 +26,9 @@ def _err(message: str) -> None:
     print(f"mission: error: {one_line(message)}", file=sys.stderr)
 
 
-def _real(lo: float, hi: float | None, rule: str) -> Callable[[str], float]:
-    """An argparse type: a finite number from ``lo`` to ``hi`` (inclusive; None: no top), ``rule``
-    saying the range in the error."""
-
-    def parse(text: str) -> float:
-        try:
-            value = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-        if not (math.isfinite(value) and value >= lo and (hi is None or value <= hi)):
-            raise argparse.ArgumentTypeError(f"{rule}, got {text}")
-        return value
-
-    return parse
-
-
-_battery = _real(0.0, BATTERY_MAX, f"must be a battery voltage from 0 to {BATTERY_MAX:g} V")
-_camera_fps = _real(CAMERA_FPS_MIN, CAMERA_FPS_MAX, f"must be from {CAMERA_FPS_MIN:g} to {CAMERA_FPS_MAX:g} fps")
-_duration = _real(0.0, None, "must be a finite number of seconds, 0 or more")
+_battery = real_number(0.0, BATTERY_MAX, f"must be a battery voltage from 0 to {BATTERY_MAX:g} V")
+_camera_fps = real_number(CAMERA_FPS_MIN, CAMERA_FPS_MAX, f"must be from {CAMERA_FPS_MIN:g} to {CAMERA_FPS_MAX:g} fps")
+_duration = real_number(0.0, None, "must be a finite number of seconds, 0 or more")
 
 
 def _listen(text: str) -> tuple[str, int]:
@@ -276,7 +259,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="the flight unit's MAVLink address (default udp:127.0.0.1:14550; port 0: any free)")
     p.add_argument("--profile", metavar="FILE", help="write the robot connection file for this SITL here")
     p.add_argument("--truth", metavar="CSV", help="ground truth every tick (and CSV.json at exit)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of sensor noise etc., 0 to 2**32 - 1 (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="seed of sensor noise etc., 0 to 2**32 - 1 (default 0)")
     p.add_argument("--signing-key", type=_key, metavar="HEX", help="MAVLink 2 signing key (64 hex digits)")
     p.add_argument("--battery", type=_battery, default=25.0, metavar="V",
                    help=f"battery V at start, 0 to {BATTERY_MAX:g} (default 25.0)")

@@ -25,6 +25,7 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
+from aerohumanoid.mission.argtypes import SEED_MAX
 from aerohumanoid.mission.checkutil import read_text
 from aerohumanoid.mission.errors import MissionError, MissionInvalid
 from aerohumanoid.mission.yamlnodes import Node, load_nodes_lenient, plain
@@ -252,7 +253,7 @@ def _scenario(item: Node, errs: _Errors, states: set[str] | None, compiled: Any)
     elif not isinstance(name, str) or not SCENARIO_NAME.fullmatch(name):
         errs.at(name_node, f"bad scenario name {name!r}: use [a-z][a-z0-9_]*")
     seed = plain(item.get("seed")) if item.get("seed") is not None else 0
-    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed < 2**32:
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= SEED_MAX:
         errs.at(item.get("seed") or item, f"'seed' is a whole number from 0 to 2**32 - 1 (got {seed!r})")
     prefix = f"scenario '{name}': " if isinstance(name, str) else ""
     faults = []

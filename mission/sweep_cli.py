@@ -36,7 +36,7 @@ _count = whole_number(1)
 
 def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``sweep`` subcommand to the ``mission`` parser."""
-    from aerohumanoid.mission.cli import _seed
+    from aerohumanoid.mission.argtypes import seed
 
     p = sub.add_parser("sweep", help="Monte-Carlo sweep: many runs with varied values, locally or on Ray",
                        description="Run FILE N times with values drawn for each --vary; writes a table of "
@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
                    help="mission path and distribution: uniform(a, b), normal(m, s), choice([...]), a constant, "
                         "or a list of these per vector component (repeatable)")
-    p.add_argument("--seed", type=_seed, default=0, help="seed of the whole sweep (default 0)")
+    p.add_argument("--seed", type=seed, default=0, help="seed of the whole sweep (default 0)")
     p.add_argument("--workers", type=_count, metavar="K", help="local worker processes (default: one per core)")
     p.add_argument("--ray", metavar="ADDRESS", help="run on Ray: auto, HOST:PORT of a head, ray://HOST:10001")
     p.add_argument("--ray-no-pip", action="store_true",
