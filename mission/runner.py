@@ -22,7 +22,6 @@ import threading
 import time
 from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -38,7 +37,10 @@ from aerohumanoid.mission.logwriter import LogWriter
 from aerohumanoid.mission.metrics import MetricsRecorder
 from aerohumanoid.mission.observers import RunObserver, notify
 from aerohumanoid.mission.report import StepRecord, describe_left, leave_safe, write_report
-from aerohumanoid.mission.signals import check, defer, held, release, resume, stop_signals, taken
+from aerohumanoid.mission.run_types import Frame as _Frame
+from aerohumanoid.mission.run_types import MachineModel as _Model
+from aerohumanoid.mission.run_types import RunResult
+from aerohumanoid.mission.signals import GATE, check, defer, held, release, resume, stop_signals, taken
 from aerohumanoid.mission.steps import Step, declared_outcomes, unimplemented
 
 __all__ = ["RunResult", "Runner", "StepRecord", "declared_outcomes", "run_mission", "unimplemented"]
@@ -48,39 +50,6 @@ _EPS = 1e-6  # s, slack on robot-time comparisons (the clock is a sum of dt)
 
 class _SetupFailed(Exception):
     """A behaviour's ``setup`` raised: the run does not start."""
-
-
-@dataclass(eq=False)
-class _Frame:
-    """An active step (the leaf, or a sequence around it)."""
-
-    step: Step
-    start: float
-    """s, robot time it was entered, moved on by the time spent paused."""
-    attempt: int = 1
-    behavior: Behavior | None = None
-    pending: tuple[Outcome, str] | None = None
-    """How ``start`` ended the step (it failed on entry): applied once, at the next tick."""
-
-
-@dataclass
-class RunResult:
-    """How a run ended, and what it left."""
-
-    outcome: str
-    """'succeeded', 'failed' or 'aborted'."""
-    report: dict[str, Any]
-    log_path: Path | None = None
-    report_path: Path | None = None
-    steps: list[StepRecord] = field(default_factory=list)
-    output_error: str | None = None
-    """Why the log or the report could not (all) be written; the run's exit code is then 1."""
-
-
-class _Model:
-    """The object whose ``state`` the transitions machine sets."""
-
-    state: str
 
 
 def _failure(e: Exception, where: str) -> str:
@@ -142,28 +111,37 @@ class Runner:
         self._last_progress = self.wall0
         status = self.console.status("starting") if self.console.is_terminal else None
         try:
-            with stop_signals():
+            with stop_signals(gated=True):
                 try:
+                    GATE.shut = False
                     release()  # a Ctrl-C the CLI held back since it built the runner lands here
+                    check()  # a stop signal that came while the handlers were put in
                     if self.log is None and self.log_path is not None:
                         self.log = LogWriter(self.log_path)
                         self.log.begin()  # the run starts: its log replaces an earlier one now
                     if status:
                         status.start()
                     self._begin()
+                    GATE.shut = True  # outside a try, a stop signal waits for check() (mission/signals.py)
                 except KeyboardInterrupt as e:
+                    GATE.shut = True
                     self._interrupt(taken(e))
                 except Exception as e:
+                    GATE.shut = True
                     self._fatal(f"cannot start: {e}" if isinstance(e, _SetupFailed) else
                                 f"cannot start: {type(e).__name__}: {e}")
                 while not self.done:
                     try:
-                        check()  # a stop signal Python lost, if any (mission/signals.py)
+                        GATE.shut = False
+                        check()  # a stop signal kept, or one Python lost
                         self._tick()
-                        self._progress(status)  # in the try: a signal that came late in the tick is raised here
+                        self._progress(status)
+                        GATE.shut = True
                     except KeyboardInterrupt as e:
+                        GATE.shut = True
                         self._interrupt(taken(e))
                     except Exception as e:  # a bug of the runner or compiler: still leave a log and report
+                        GATE.shut = True
                         self._fatal(f"internal error: {type(e).__name__}: {e}")
                 with held():  # a stop signal now waits until the log and the report are written
                     self._close_outputs(status)

@@ -59,6 +59,8 @@ def held() -> Iterator[None]:
         yield
         return
     old = {sig: signal.signal(sig, _remember) for sig in _stop_signals(signal.SIGINT)}
+    _pending.extend(_untaken)  # one the gate kept after the run's last tick (Gate): raised after the block
+    _untaken.clear()
     try:
         yield
     finally:
@@ -94,6 +96,24 @@ _deferring = 0
 """How many :func:`defer` blocks are open (they nest)."""
 
 
+class Gate:
+    """Whether a stop signal is raised where it lands (``shut`` False) or kept for :func:`check`.
+
+    The runner shuts it with a plain attribute store, which Python never interrupts to run a signal
+    handler (it runs them only at calls and backward jumps), so the few instructions of its loop
+    that lie outside every ``try`` (the back edge between two ticks, an ``except`` clause's own
+    lines) keep a stop signal for the next tick's :func:`check` instead of letting it escape the
+    run, which would end it with no fallback and no report."""
+
+    __slots__ = ("shut",)
+
+    def __init__(self) -> None:
+        self.shut = False
+
+
+GATE = Gate()
+
+
 def defer() -> None:
     """From now until the matching :func:`resume`, a stop signal of the run (:func:`stop_signals`) is kept,
     not raised: for a few lines that must not be cut in two (a tick's row reaching the log and every
@@ -124,20 +144,22 @@ def dropping(kind: type[BaseException], hook: Any) -> Any:
 
 
 @contextmanager
-def stop_signals() -> Iterator[None]:
+def stop_signals(gated: bool = False) -> Iterator[None]:
     """Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt while a run is on (main thread only), and one
     that Python lost is raised again by :func:`check`. One the process ignores stays ignored: ``nohup``'s
-    SIGHUP, a sweep worker's Ctrl-C (the parent stops the sweep; mission/sweep_pool.py)."""
+    SIGHUP, a sweep worker's Ctrl-C (the parent stops the sweep; mission/sweep_pool.py). ``gated``: the
+    :class:`Gate` is shut until the caller opens it, inside its ``try`` (the runner)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
 
     def stop(signum: int, frame: Any) -> None:
         _untaken.append(signum)
-        if not _deferring:  # else resume() raises it
+        if not _deferring and not GATE.shut:  # else resume() or check() raises it
             raise _interrupt(signum)
 
     _untaken.clear()
+    GATE.shut = gated
     old = {sig: signal.signal(sig, stop) for sig in _stop_signals(signal.SIGINT)
            if signal.getsignal(sig) is not signal.SIG_IGN}
     hook = sys.unraisablehook
@@ -149,3 +171,4 @@ def stop_signals() -> Iterator[None]:
             signal.signal(sig, handler)
         sys.unraisablehook = hook
         _untaken.clear()
+        GATE.shut = False

@@ -509,3 +509,29 @@ def test_a_stop_signal_that_comes_while_deferred_is_raised_when_the_last_block_r
         with pytest.raises(KeyboardInterrupt) as e:
             resume()
         assert taken(e.value) == "stopped by SIGTERM"
+
+
+def test_a_stop_signal_that_comes_while_the_gate_is_shut_waits_for_check_or_the_end_of_held():
+    """signals.GATE shut (the runner's loop, between its ``try`` blocks) keeps a SIGTERM for the next
+    check(); one still kept when the run's outputs are written (held) is raised after them."""
+    import os
+    import signal
+
+    from aerohumanoid.mission.signals import GATE, check, held, stop_signals, taken
+
+    with stop_signals(gated=True):
+        assert GATE.shut
+        os.kill(os.getpid(), signal.SIGTERM)
+        sum(range(10000))  # bytecodes enough for the handler to have run: nothing raised
+        GATE.shut = False
+        with pytest.raises(KeyboardInterrupt) as e:
+            check()
+        assert taken(e.value) == "stopped by SIGTERM"
+        GATE.shut = True
+        os.kill(os.getpid(), signal.SIGTERM)
+        sum(range(10000))
+        wrote = []
+        with pytest.raises(KeyboardInterrupt), held():
+            wrote.append(True)  # the block runs to its end first
+        assert wrote
+    assert not GATE.shut  # open again once the run's handlers are gone

@@ -6,6 +6,7 @@ in a subprocess (signals, a log that cannot be written).
 
 from __future__ import annotations
 
+import dis
 import json
 import os
 import resource
@@ -135,6 +136,51 @@ def test_a_stop_signal_between_two_ticks_is_the_runs_not_an_escape(tmp_path, mon
     assert sent and result.outcome == "aborted"
     assert ("fallback/safe_stop", "succeeded") in steps_of(result)
     assert json.loads((tmp_path / "run.json").read_text())["outcome"] == "aborted"
+
+
+def _signal_at_the_loops_jump(signum: int, after: int):
+    """A tracer that raises ``signum`` once the run loop's backward jump is about to execute for the
+    ``after``-th time: Python then runs the handler inside the tracer, and an exception it raises is
+    raised by that instruction of the runner's loop, outside every ``try`` of the loop body."""
+    from aerohumanoid.mission.runner import Runner
+
+    code, jumps = Runner.run.__code__, [0]
+    jump_ops = {op for n, op in dis.opmap.items()  # the loop's back edge (3.11: its condition's jump)
+                if ("BACKWARD" in n and "NO_INTERRUPT" not in n) or n == "JUMP_ABSOLUTE"}
+
+    def local(frame, event, arg):
+        if event == "opcode" and frame.f_code.co_code[frame.f_lasti] in jump_ops:
+            jumps[0] += 1
+            if jumps[0] == after:
+                signal.raise_signal(signum)
+        return local
+
+    def tracer(frame, event, arg):
+        if frame.f_code is code:
+            frame.f_trace_opcodes = True
+            return local
+        return None
+
+    return tracer, jumps
+
+
+@pytest.mark.parametrize("after", [1, 20])
+def test_a_stop_signal_at_the_loops_own_jump_is_the_runs_not_an_escape(tmp_path, after):
+    """SIGTERM handled at the run loop's own backward jump (between the end of one tick's ``try`` and
+    the next) stops the run like one in a tick: the fallback runs and the report is written. It was
+    the last window where a stop signal escaped the run (docs/missions.md, "Operator control")."""
+    tracer, jumps = _signal_at_the_loops_jump(signal.SIGTERM, after)
+    sys.settrace(tracer)
+    try:
+        result, *_ = run("mission: a\nsteps:\n  - forever: {}\n", tmp_path, StubRobot())
+    finally:
+        sys.settrace(None)
+    assert jumps[0] >= after and result.outcome == "aborted"
+    assert ("forever_0", "aborted") in steps_of(result)
+    assert ("fallback/safe_stop", "succeeded") in steps_of(result)
+    report = json.loads((tmp_path / "run.json").read_text())
+    assert report["outcome"] == "aborted"
+    assert any("stopped by SIGTERM" in s.get("message", "") for s in report["steps"])
 
 
 def test_operator_abort_runs_the_fallback(tmp_path):
