@@ -12,6 +12,7 @@ contract and a template behaviour are in docs/behaviors.md.
 from __future__ import annotations
 
 import enum
+import re
 from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from typing import TYPE_CHECKING, Any, ClassVar, Generic, Protocol, TypeVar
@@ -134,6 +135,38 @@ class Context:
         return self.robot.state()
 
 
+METRIC_NAME = re.compile(r"[a-z][a-z0-9_]*")
+"""A metric's name: what a scenario's ``expect.metrics`` writes before any ``.suffix``."""
+
+
+@dataclass(frozen=True)
+class Metric:
+    """A metric a behaviour (or the runner's recorder) can put in the run report's ``metrics``
+    (docs/missions.md, "Metrics"): a number, unless ``axes`` or ``per_behavior`` says otherwise."""
+
+    name: str
+    unit: str
+    """SI unit of the value (of each element): "m", "m/s", "rad", "N"."""
+    meaning: str
+    """One line: what it measures, and when."""
+    axes: tuple[str, ...] = ()
+    """A list with one element per axis, named here (("x", "y", "z")); a scenario reaches one by
+    index (``name.0``). Empty: not a list."""
+    per_behavior: bool = False
+    """A mapping, behaviour key → value (``name.fly``)."""
+
+    def __post_init__(self) -> None:
+        if not METRIC_NAME.fullmatch(self.name):
+            raise ValueError(f"bad metric name {self.name!r}: use [a-z][a-z0-9_]*")
+        if self.axes and self.per_behavior:
+            raise ValueError(f"metric {self.name!r} is either per axis or per behaviour, not both")
+
+    def describe(self) -> str:
+        """One line for ``mission behaviors``: ``name [unit], per axis x|y|z — meaning``."""
+        shape = f", per axis {'|'.join(self.axes)}" if self.axes else ", per behaviour" if self.per_behavior else ""
+        return f"{self.name} [{self.unit}]{shape} — {self.meaning}"
+
+
 A = TypeVar("A", bound=Args)
 """A behaviour's argument model."""
 
@@ -164,6 +197,10 @@ class Behavior(Generic[A]):
     outcomes: ClassVar[frozenset[Outcome]]
     """What ``start`` / ``step`` may return (never ``timeout``: the runner sets it; ``aborted`` comes
     from the runner too). Every implemented behaviour declares it (checked at class creation)."""
+    metrics: ClassVar[tuple[Metric, ...]] = ()
+    """Every metric the step can put (``ctx.metrics.put`` / ``put_max`` / ``sample``), its own and its
+    parts' (a part has the same ``name``): scenario files are checked against these, and a test reads
+    each behaviour's source for names it puts without declaring them (docs/missions.md, "Metrics")."""
 
     def __init_subclass__(cls, **kwargs: Any) -> None:
         super().__init_subclass__(**kwargs)
@@ -172,6 +209,10 @@ class Behavior(Generic[A]):
             raise TypeError(f"behaviour {cls.__name__} must declare its 'outcomes'")
         if declared is not None and Outcome.TIMEOUT in declared:
             raise TypeError(f"behaviour {cls.__name__} declares 'timeout', which only the runner sets")
+        metrics = cls.metrics if isinstance(cls.metrics, tuple) else ()
+        names = [m.name for m in metrics if isinstance(m, Metric)]
+        if metrics is not cls.metrics or len(names) != len(metrics) or len(set(names)) != len(names):
+            raise TypeError(f"behaviour {cls.__name__}: 'metrics' is a tuple of Metric with distinct names")
 
     def __init__(self, args: A) -> None:
         """Cheap: keep the (already checked) arguments; heavy work goes in :meth:`setup`."""

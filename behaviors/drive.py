@@ -17,7 +17,7 @@ import math
 import numpy as np
 from pydantic import Field, model_validator
 
-from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Outcome
+from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Metric, Outcome
 from aerohumanoid.behaviors.contact import LIFTOFF_FORCE, tilt
 from aerohumanoid.behaviors.setpoints import balanced_wheel_setpoint, current_reference, wheel_setpoint
 from aerohumanoid.control import ground
@@ -69,6 +69,12 @@ class Drive(Behavior[DriveArgs]):
     needs_modes = frozenset({Mode.WHEEL})
     phases = ("turn", "travel", "settle")
     outcomes = ENDS
+    metrics = (
+        Metric("drive_max_speed", "m/s", "largest horizontal speed while the step ran"),
+        Metric("drive_max_pitch", "rad", "largest |pitch| while the step ran"),
+        Metric("contact_rms_error", "N", "RMS of the heel sensors' total force less its target, each tick"),
+        Metric("drive_distance", "m", "horizontal distance from start to end (a step that succeeded)"),
+    )
 
     def on_enter(self, ctx: Context) -> Outcome | None:
         start, yaw = current_reference(ctx)

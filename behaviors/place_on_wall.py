@@ -39,7 +39,7 @@ import numpy as np
 from pydantic import Field, field_validator
 
 from aerohumanoid.behaviors.background import Background
-from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Outcome
+from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Metric, Outcome
 from aerohumanoid.behaviors.objects import WorldObject, world_object
 from aerohumanoid.behaviors.perceive import PendingLook, WorldMarker
 from aerohumanoid.behaviors.setpoints import current_reference
@@ -184,6 +184,10 @@ class PlaceOnWall(Behavior[PlaceOnWallArgs]):
     phases = ("search", "approach", "push", "hold", "release", "back_away")
     needs_camera = True
     outcomes = ENDS
+    metrics = (
+        Metric("placement_error", "m", "object's face centre to the marker centre, after backing away"),
+        Metric("placement_pitch_error", "rad", "|pitch| of the held object when it touched the wall"),
+    )
 
     @classmethod
     def leaves_holding(cls, args: PlaceOnWallArgs, holding: str | None) -> str | None:

@@ -4,6 +4,10 @@ A behaviour's module is imported the first time its class is asked for, not when
 a mission that only flies never imports the arm's inverse kinematics, the marker detector or the
 head camera's calibration (docs/architecture.md, "Start-up"). Iterating the keys imports nothing;
 ``values()`` and ``items()`` import every behaviour.
+
+Each behaviour class declares the metrics it can put in the run report (``Behavior.metrics``);
+:meth:`BehaviorRegistry.metrics` and :meth:`BehaviorRegistry.putters` read them (docs/missions.md,
+"Metrics").
 """
 
 from __future__ import annotations
@@ -11,7 +15,7 @@ from __future__ import annotations
 import importlib
 from collections.abc import Iterator, MutableMapping
 
-from aerohumanoid.behaviors.base import Behavior
+from aerohumanoid.behaviors.base import Behavior, Metric
 
 _SHIPPED: dict[str, str] = {  # key -> "module:class"; a test checks each class's ``name`` is its key
     "transform": "aerohumanoid.behaviors.transform:Transform",
@@ -56,6 +60,14 @@ class BehaviorRegistry(MutableMapping[str, type[Behavior]]):
 
     def __contains__(self, key: object) -> bool:
         return key in self._where
+
+    def metrics(self) -> dict[str, tuple[Metric, ...]]:
+        """Behaviour key → the metrics it declares (imports every behaviour)."""
+        return {key: cls.metrics for key, cls in self.items()}
+
+    def putters(self, name: str) -> list[str]:
+        """The keys of the behaviours that declare metric ``name`` (imports every behaviour)."""
+        return [key for key, declared in self.metrics().items() if any(m.name == name for m in declared)]
 
 
 BEHAVIORS: BehaviorRegistry = BehaviorRegistry(_SHIPPED)

@@ -22,7 +22,7 @@ import math
 import numpy as np
 from pydantic import Field
 
-from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Outcome
+from aerohumanoid.behaviors.base import ENDS, Args, Behavior, Context, Metric, Outcome
 from aerohumanoid.behaviors.contact import off_the_ground, standing_problem, tilt
 from aerohumanoid.behaviors.posture import clutch_angle
 from aerohumanoid.behaviors.transform_common import STAND_HOLD, HeldJudge
@@ -68,6 +68,10 @@ class Walk(HeldJudge, Behavior[WalkArgs]):
     needs_modes = frozenset({Mode.LEG})
     phases = ("prepare", "walk", "settle")
     outcomes = ENDS
+    metrics = (
+        Metric("walk_speed", "m/s", "|walk_distance| over the gait's duration"),
+        Metric("walk_distance", "m", "distance walked along the heading (negative: backwards)"),
+    )
 
     def setup(self, ctx: Context) -> None:
         clutch = clutch_angle(ctx, "leg")  # the clutch design's (eq. 13), as transform uses

@@ -328,8 +328,8 @@ def _type_of(prop: dict[str, Any]) -> str:
 
 
 def behaviors_text() -> str:
-    """Each behaviour with its arguments, units, defaults, needs, phases and the outcomes its step's
-    ``on`` keys may name (plain text)."""
+    """Each behaviour with its arguments, units, defaults, needs, phases, the outcomes its step's ``on``
+    keys may name and the metrics it can put; then the metrics of every run (plain text)."""
     from aerohumanoid.behaviors.registry import BEHAVIORS
     from aerohumanoid.mission.steps import step_outcomes
 
@@ -353,7 +353,12 @@ def behaviors_text() -> str:
             default = "required" if field.is_required() else f"default {field.default!r}"
             desc = f" — {field.description}" if field.description else ""
             out.append(f"    {name}: {_type_of(prop)}{unit}, {default}{desc}")
+        out += [f"    metric {m.describe()}" for m in cls.metrics]
         out.append("")
+    from aerohumanoid.mission.metrics import RECORDER_METRICS, RUN_METRICS
+
+    out += ["every run (the runner's own metrics)", *(f"    metric {m.describe()}" for m in RECORDER_METRICS),
+            *(f"    metric {m.describe()}" for m in RUN_METRICS), ""]
     return "\n".join(out)
 
 

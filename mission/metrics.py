@@ -9,6 +9,10 @@ computed over the rows logged in ``"hover"`` segments. Other metrics a behaviour
 - ``put_max(name, value)``: keep the largest (e.g. ``drive_max_speed``, m/s);
 - ``sample(name, value)``: collect samples, reported as their RMS (e.g. ``contact_rms_error``, N);
   ``sample(name, value, reduce="mean")`` reports their mean (e.g. ``walk_speed``, m/s).
+
+Every name a behaviour puts is declared on its class (``Behavior.metrics``); the recorder's own are
+:data:`RECORDER_METRICS`, and :func:`metric_problem` checks a scenario's ``expect.metrics`` names
+against them (docs/missions.md, "Metrics"; docs/testing.md, "Expectations").
 """
 
 from __future__ import annotations
@@ -16,9 +20,14 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Mapping
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
+from aerohumanoid.behaviors.base import Metric
 from aerohumanoid.control.trajectory import wrap_angle
+from aerohumanoid.mission.checkutil import hint
+
+if TYPE_CHECKING:
+    from aerohumanoid.mission.steps import Mission
 
 HOVER = "hover"
 _AXES = ("x", "y", "z")
@@ -27,6 +36,20 @@ _POS_DES = tuple(f"{a}_des" for a in _AXES)
 _ATT_DES = tuple(f"{a}_des" for a in _ANGLES)
 _THRUSTS = ("thrust_1", "thrust_2", "thrust_3")
 Reduce = Literal["rms", "mean", "max"]
+
+RECORDER_METRICS: tuple[Metric, ...] = (
+    Metric("hover_rms_position", "m", "RMS of the position error over hover segments", axes=_AXES),
+    Metric("hover_max_position", "m", "largest |position error| over hover segments", axes=_AXES),
+    Metric("hover_rms_attitude", "rad", "RMS of the attitude error over hover segments", axes=_ANGLES),
+    Metric("hover_max_attitude", "rad", "largest |attitude error| over hover segments", axes=_ANGLES),
+    Metric("mean_total_thrust", "N", "mean of the three rotors' thrust summed, while each behaviour ran",
+           per_behavior=True),
+)
+"""What the recorder itself computes from the log rows, whatever the mission's behaviours."""
+RUN_METRICS: tuple[Metric, ...] = (
+    Metric("robot_time", "s", "the run's length in robot time (the report's top level, not its metrics)"),
+)
+"""Report entries outside ``metrics`` that a scenario may bound like a metric."""
 
 
 def _num(row: Mapping[str, Any], key: str) -> float | None:
@@ -125,3 +148,51 @@ class MetricsRecorder:
                 out[name] = max(values)
         out.update(self._values)
         return out
+
+
+def metric_problem(name: str, mission: Mission) -> str | None:
+    """Why ``name``, a scenario's ``expect.metrics`` key (``placement_error``, ``hover_max_position.2``,
+    ``mean_total_thrust.fly``), cannot be in the report of a run of ``mission``; None if it can. Known:
+    the metrics the mission's behaviours declare (fallbacks included), the recorder's and the run's."""
+    keys = sorted({s.key for s in mission.walk() if s.behavior is not None})
+    known = {m.name: m for m in (*RECORDER_METRICS, *RUN_METRICS)}
+    for s in mission.walk():
+        if s.behavior is not None:
+            known.update((m.name, m) for m in s.behavior.metrics)
+    base, dot, rest = name.partition(".")
+    metric = known.get(base)
+    if metric is None:
+        return _unknown(name, base, known)
+    if metric.axes:
+        last = len(metric.axes) - 1
+        if not dot or rest in [str(i) for i in range(last + 1)]:
+            return None
+        near = f"; did you mean '{base}.{metric.axes.index(rest)}'?" if rest in metric.axes else ""
+        return f"'{name}': {base} is per axis ({', '.join(metric.axes)}): index it .0 to .{last}{near}"
+    if metric.per_behavior:
+        if dot and rest in keys:
+            return None
+        if not dot:
+            return (f"'{name}' is per behaviour: name one, as '{base}.{(keys or ['fly'])[0]}' (this mission's "
+                    f"behaviours: {', '.join(keys)})")
+        return f"'{name}': this mission has no '{rest}' behaviour (it has {', '.join(keys)}){hint(rest, keys)}"
+    if dot:
+        return f"'{name}': {base} is a single number ({metric.unit}), it has no '.{rest}'"
+    return None
+
+
+def _unknown(name: str, base: str, known: Mapping[str, Metric]) -> str:
+    """The error of a name no behaviour of the mission declares: whose it is, or a near one."""
+    from aerohumanoid.behaviors.registry import BEHAVIORS
+
+    if not base or len(base) > 64:
+        return f"unknown metric '{base or name}'"
+    owners = BEHAVIORS.putters(base)
+    if owners:
+        return f"{base} is put by {' and '.join(owners)}, which this mission does not use"
+    near = hint(base, known)
+    if not near:  # a near name of a behaviour the mission does not use
+        near = hint(base, sorted({m.name for declared in BEHAVIORS.metrics().values() for m in declared}))
+        owners = BEHAVIORS.putters(near.split("'")[1]) if near else []
+        near += f" (put by {' and '.join(owners)}, which this mission does not use)" if owners else ""
+    return f"unknown metric '{base}'{near}"

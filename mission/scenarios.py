@@ -282,6 +282,14 @@ def _scenario(item: Node, errs: _Errors, states: set[str] | None, compiled: Any)
         for snode in pnode.value:
             if isinstance(snode.value, str) and snode.value not in states:
                 errs.at(snode, f"{prefix}no state '{snode.value}' in the mission{_near(snode.value, states)}")
+    mnode = enode.get("metrics") if enode is not None else None
+    if mnode is not None and mnode.kind == "map" and compiled is not None:
+        from aerohumanoid.mission.metrics import metric_problem
+
+        for key in mnode.value:  # a name the run cannot report fails only after it (docs/testing.md)
+            problem = metric_problem(key, compiled.mission)
+            if problem is not None:
+                errs.at(mnode.key_pos(key), prefix + problem)
     if len(errs.list) > n0 or expect is None:
         return None
     return Scenario(name, seed, faults, expect, str(plain(item.get("description")) or ""), item.line)
@@ -470,6 +478,9 @@ def judge(expect: Expect, res: ScenarioResult) -> list[str]:
             out.append(f"state '{want}' not entered (in this order)")
             break
         i += 1
+    from aerohumanoid.mission.metrics import RUN_METRICS
+
+    top_level = {m.name for m in RUN_METRICS}
     metrics = res.report.get("metrics", {})
     for name, b in expect.metrics.items():
         value: Any = metrics
@@ -479,7 +490,7 @@ def judge(expect: Expect, res: ScenarioResult) -> list[str]:
             else:
                 value = value.get(part) if isinstance(value, Mapping) else None
         if value is None:
-            value = res.report.get(name) if name in ("robot_time",) else None
+            value = res.report.get(name) if name in top_level else None
         values = value if isinstance(value, list) else [value]
         if value is None or not all(isinstance(v, (int, float)) for v in values):
             out.append(f"metric '{name}' not in the report")

@@ -78,6 +78,7 @@ def test_errors_are_located(tmp_path):
     assert f"{f}:9:9: error: scenario 'a': fault: 'offset': expected a number, got a boolean" in text
     assert f"{f}:10:9: error: scenario 'a': fault: give 'at' or 'on_enter', not both" in text
     assert f"{f}:11:48: error: scenario 'a': no state 'lnd' in the mission; did you mean 'land'?" in text
+    assert f"{f}:11:64: error: scenario 'a': unknown metric 'x'" in text
     assert f"{f}:11:67: error: scenario 'a': expect: metrics.x: give 'min', 'max' or both" in text
     assert f"{f}:11:72: error: scenario 'a': expect: unknown key 'colour'" in text
     assert f"{f}:12:11: error: duplicate scenario name 'a' (first at line 3)" in text
