@@ -12,7 +12,12 @@ figures). Rejected."""
 AIR_SUBSTEPS = 1
 """Physics steps per tick while nothing is within CONTACT_MARGIN of the robot: a free multibody
 under thrust integrates at 100 Hz with the same hover figures (bench/bench_sim.py compares them),
-where contacts and the loaded standing posture need 200 Hz."""
+where contacts and the loaded standing posture need 200 Hz. Flying with an object in the hands and
+nothing else near (the held plate neither loose nor "near"), at 100 Hz and 50 iterations: place_on_wall
+seeds 0–2 all succeed with physics −23 % and the run's CPU −13 %, but the plate drifts in the hand
+3.5–3.8 mm on average (max 5.8–9.6) against 1.2–2.1 (max 2.3–3.1) at 200 Hz, its placement error
+1.6–9.8 against 4.9–8.0 mm (the plate's position in the left finger's frame against its position at
+the grasp, each tick it was held). Rejected, as SOLVER_ITERATIONS' 20 while holding was."""
 CONTACT_MARGIN = 0.05
 """m, distance to another body below which the robot is stepped at the contact rate."""
 CLEAR_RANGE = 0.25
