@@ -154,6 +154,9 @@ class Metric:
     index (``name.0``). Empty: not a list."""
     per_behavior: bool = False
     """A mapping, behaviour key → value (``name.fly``)."""
+    segment: str | None = None
+    """Computed over the ticks of this ``ctx.metrics.segment`` only: a run reports it only if one of
+    its steps opens that segment (:meth:`Behavior.opens_segments`)."""
 
     def __post_init__(self) -> None:
         if not METRIC_NAME.fullmatch(self.name):
@@ -232,6 +235,12 @@ class Behavior(Generic[A]):
     @classmethod
     def leaves_holding(cls, args: A, holding: str | None) -> str | None:
         return holding
+
+    @classmethod
+    def opens_segments(cls, args: A) -> frozenset[str]:
+        """The ``ctx.metrics.segment`` labels a step with these arguments may set that a recorder metric
+        is computed over (:attr:`Metric.segment`; ``fly`` with ``hover`` > 0: ``"hover"``)."""
+        return frozenset()
 
     # ---- hooks (override these) ----------------------------------------------------------------
     def setup(self, ctx: Context) -> None:

@@ -55,6 +55,10 @@ class Fly(Behavior[FlyArgs]):
     phases = ("travel", "settle", "hover")
     outcomes = ENDS
 
+    @classmethod
+    def opens_segments(cls, args: FlyArgs) -> frozenset[str]:
+        return frozenset({"hover"}) if args.hover > 0 else frozenset()
+
     def on_enter(self, ctx: Context) -> Outcome | None:
         a = self.args
         start, yaw0 = current_reference(ctx)

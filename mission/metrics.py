@@ -38,10 +38,10 @@ _THRUSTS = ("thrust_1", "thrust_2", "thrust_3")
 Reduce = Literal["rms", "mean", "max"]
 
 RECORDER_METRICS: tuple[Metric, ...] = (
-    Metric("hover_rms_position", "m", "RMS of the position error over hover segments", axes=_AXES),
-    Metric("hover_max_position", "m", "largest |position error| over hover segments", axes=_AXES),
-    Metric("hover_rms_attitude", "rad", "RMS of the attitude error over hover segments", axes=_ANGLES),
-    Metric("hover_max_attitude", "rad", "largest |attitude error| over hover segments", axes=_ANGLES),
+    Metric("hover_rms_position", "m", "RMS of the position error over hover segments", axes=_AXES, segment=HOVER),
+    Metric("hover_max_position", "m", "largest |position error| over hover segments", axes=_AXES, segment=HOVER),
+    Metric("hover_rms_attitude", "rad", "RMS of the attitude error over hover segments", axes=_ANGLES, segment=HOVER),
+    Metric("hover_max_attitude", "rad", "largest |attitude error| over hover segments", axes=_ANGLES, segment=HOVER),
     Metric("mean_total_thrust", "N", "mean of the three rotors' thrust summed, while each behaviour ran",
            per_behavior=True),
 )
@@ -163,6 +163,10 @@ def metric_problem(name: str, mission: Mission) -> str | None:
     metric = known.get(base)
     if metric is None:
         return _unknown(name, base, known)
+    if metric.segment is not None and not any(
+            metric.segment in s.behavior.opens_segments(s.args) for s in mission.walk() if s.behavior is not None):
+        return (f"{base} is computed over {metric.segment} segments, and no step of this mission opens one "
+                f"(fly with hover > 0 does)")
     if metric.axes:
         last = len(metric.axes) - 1
         if not dot or rest in [str(i) for i in range(last + 1)]:

@@ -286,3 +286,19 @@ def test_odd_names_are_one_line_errors_never_a_traceback(tmp_path, capsys, metri
     captured = capsys.readouterr()
     assert "Traceback" not in captured.err and captured.err.strip()
     assert all(line.startswith(f"{f}:") and ": error: " in line for line in captured.err.splitlines())
+
+
+@pytest.mark.parametrize("name", ["hover_max_position.2", "hover_rms_attitude"])
+def test_a_hover_metric_needs_a_step_that_hovers(tmp_path, name):
+    """The hover metrics are computed over hover segments, which only ``fly`` with ``hover`` > 0 opens: a
+    mission without one never reports them, so its scenario is refused at validate, not after the run."""
+    walk = _scenario(tmp_path, f"{{{name}: {{max: 1}}}}", MISSIONS / "walk.yaml")
+    (err,) = _errors(walk)
+    assert err.endswith(f"{name.split('.')[0]} is computed over hover segments, and no step of this mission "
+                        "opens one (fly with hover > 0 does)"), err
+    no_hover = tmp_path / "no_hover.yaml"
+    no_hover.write_text("mission: nh\nsteps:\n  - transform: {to: air, height: 0.6}\n  - fly: {to: [0, 0, 0.6]}\n"
+                        "  - transform: {to: leg}\n", encoding="utf-8")
+    assert _errors(_scenario(tmp_path, f"{{{name}: {{max: 1}}}}", no_hover))
+    no_hover.write_text(no_hover.read_text().replace("[0, 0, 0.6]}", "[0, 0, 0.6], hover: 1}"))
+    assert len(load_scenarios(_scenario(tmp_path, f"{{{name}: {{max: 1}}}}", no_hover)).scenarios) == 1
