@@ -485,7 +485,7 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
     p.add_argument("-o", "--output", metavar="PATH", help=".mmd (default, to stdout), .dot, .svg or .png")
     p.set_defaults(func=cmd_graph)
 
-    p = sub.add_parser("behaviors", help="each behaviour with its arguments, units, defaults and needs")
+    p = sub.add_parser("behaviors", help="each behaviour with its arguments, units, defaults, needs and metrics")
     p.set_defaults(func=cmd_behaviors)
 
     p = sub.add_parser("schema", help="JSON Schema of the mission language, for editors")
