@@ -12,9 +12,9 @@ factor of the ticks alone in CPU time. The machine's load average is printed fir
 
 ``--baseline REV`` compares with git revision REV in the same run: each round runs every mission once
 on REV's tree and once on this one, each in a process of its own (REV unpacked as bench/bench_startup.py
-does it, first on PYTHONPATH), the order flipped from round to round, and prints each run, then the
-medians and their ratio. On a shared machine only such a comparison says what a change did: the
-machine's own speed drifts by more than most changes.
+does it, and this working tree copied likewise, each first on PYTHONPATH), the order flipped from
+round to round, and prints each run, then the medians and their ratio. On a shared machine only such
+a comparison says what a change did: the machine's own speed drifts by more than most changes.
 
 ``--record`` adds the MCAP record that ``mission run`` writes (each tree's own ``build_observers``:
 this tree's record is a process of its own, docs/recording.md), into a temporary folder. The wall
@@ -27,6 +27,7 @@ import argparse
 import io
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -91,18 +92,34 @@ def _child(path: Path, seed: int, tree: Path | None, record: bool = False) -> di
     return json.loads(lines[-1])
 
 
+def snapshot(where: Path) -> Path:
+    """This working tree's files (tracked, and untracked but not ignored) copied into ``where``, so that
+    this tree runs from a plain folder first on PYTHONPATH as the baseline does. Run from the editable
+    install instead, each run took ~30 ms more CPU time than the same commit unpacked (in another
+    thread, not in wall time), which read as a 3 % slower tick."""
+    out = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-co", "--exclude-standard", "-z"], check=True,
+                         capture_output=True).stdout.decode()
+    for name in filter(None, out.split("\0")):
+        src = ROOT / name
+        if src.is_file():
+            (where / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, where / name)
+    return where
+
+
 def compare(paths: list[Path], baseline: str, rounds: int, record: bool = False) -> None:
     """Each round, every mission on ``baseline``'s tree and on this one, order flipped each round."""
     from bench_startup import shim, unpack
 
     with tempfile.TemporaryDirectory(prefix="bench-missions-") as d:
         tree = shim(unpack(baseline, Path(d) / "tree"), Path(d) / "shim")
+        this = shim(snapshot(Path(d) / "this"), Path(d) / "this-shim")
         print(f"load average {os.getloadavg()[0]:.2f} on {os.cpu_count()} CPUs; baseline {baseline}")
         print(f"{'mission':16} {'round':>5} {'tree':10} {'outcome':10} {'RTF':>6} {'tick RTF':>8}")
         got: dict[tuple[str, str], list[tuple[float, float]]] = {}
         for k in range(rounds):
             for path in paths:
-                order = [("baseline", tree), ("this tree", None)]
+                order = [("baseline", tree), ("this tree", this)]
                 for name, where in order if k % 2 == 0 else order[::-1]:
                     res = _child(path, 0, where, record)
                     rtf = res["robot_time"] / res["wall"]
