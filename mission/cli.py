@@ -1,8 +1,8 @@
 """The ``mission`` command (README "Other commands", docs/missions.md). Every problem is a message and
 an exit code, no traceback.
 
-Exit codes: 0 success; 1 the mission failed or was aborted (or the world could not be run);
-2 invalid input (mission file, log, arguments); 130 Ctrl-C before the run started.
+Exit codes: 0 success; 1 the mission failed or was aborted, or a stop signal came as it ended (or the
+world could not be run); 2 invalid input (mission file, log, arguments); 130 Ctrl-C before the run.
 
 Only the standard library is imported at module level, and :func:`main` takes over Ctrl-C first:
 until the runner starts (which then owns Ctrl-C: abort, fallback, log and report), an interrupt
@@ -200,7 +200,12 @@ def cmd_run(args: argparse.Namespace) -> int:
         run_args = replay.RunArgs(args.file, args.seed, args.set or [], getattr(args, "robot", None))
         runner = Runner(compiled, backend, log=log_writer, report_path=report_path, console=console,
                         realtime=args.realtime, observers=[run_args, *observers, *_operator(mission.name)])
-        result = runner.run()  # releases the held Ctrl-C inside its own handling of it
+        try:
+            result, late = runner.run(), False  # releases the held Ctrl-C inside its own handling of it
+        except KeyboardInterrupt:  # one that came once the report was being written: it was, all of it
+            if runner.result is None:
+                raise
+            result, late = runner.result, True
     finally:
         try:
             release()  # raises a Ctrl-C that came as the run ended: the world is closed all the same
@@ -214,7 +219,9 @@ def cmd_run(args: argparse.Namespace) -> int:
     if r.get("error"):
         console.print(f"[red]{r['error']}[/red]")
     console.print(f"log: {log_path}\nreport: {report_path}" + (f"\nrecord: {r['record']}" if r.get("record") else ""))
-    return 0 if result.outcome == "succeeded" and not result.output_error else 1
+    if late:
+        _err("interrupted as the run ended, after its log and report were written")
+    return 0 if result.outcome == "succeeded" and not result.output_error and not late else 1
 
 
 def _run_outputs(args: argparse.Namespace, name: str, stamp: str) -> dict[str, str] | None:
@@ -313,56 +320,9 @@ def cmd_graph(args: argparse.Namespace) -> int:
     return 0
 
 
-def _type_of(prop: dict[str, Any]) -> str:
-    if "anyOf" in prop:
-        kinds = [_type_of(p) for p in prop["anyOf"] if p.get("type") != "null"]
-        return " or ".join(kinds) + (" or null" if len(kinds) < len(prop["anyOf"]) else "")
-    if "enum" in prop:
-        return "|".join(str(v) for v in prop["enum"])
-    if "const" in prop:
-        return str(prop["const"])
-    if prop.get("type") == "array" and "prefixItems" in prop:
-        return "[" + ", ".join(_type_of(p) for p in prop["prefixItems"]) + "]"
-    return {"number": "number", "integer": "integer", "string": "text", "boolean": "bool"}.get(
-        str(prop.get("type")), str(prop.get("type", "any")))
-
-
-def behaviors_text() -> str:
-    """Each behaviour with its arguments, units, defaults, needs, phases, the outcomes its step's ``on``
-    keys may name and the metrics it can put; then the metrics of every run (plain text)."""
-    from aerohumanoid.behaviors.registry import BEHAVIORS
-    from aerohumanoid.mission.steps import step_outcomes
-
-    out: list[str] = []
-    for key, cls in BEHAVIORS.items():
-        flag = "" if cls.implemented else "   [not implemented yet]"
-        out.append(f"{key}{flag}")
-        if cls.summary:
-            out.append(f"    {cls.summary}")
-        modes = "any" if cls.needs_modes is None else " or ".join(sorted(m.value for m in cls.needs_modes))
-        hands = {None: "either", True: "holding an object", False: "empty"}[cls.needs_holding]
-        out.append(f"    needs: mode {modes}; hands {hands}")
-        if cls.phases:
-            out.append(f"    phases: {' → '.join(cls.phases)}")
-        out.append(f"    ends: {' | '.join(sorted(step_outcomes(cls)))}")
-        props = cls.Args.model_json_schema().get("properties", {})
-        for name, field in cls.Args.model_fields.items():
-            prop = props.get(name, {})
-            extra = field.json_schema_extra if isinstance(field.json_schema_extra, dict) else {}
-            unit = f" [{extra['unit']}]" if "unit" in extra else ""
-            default = "required" if field.is_required() else f"default {field.default!r}"
-            desc = f" — {field.description}" if field.description else ""
-            out.append(f"    {name}: {_type_of(prop)}{unit}, {default}{desc}")
-        out += [f"    metric {m.describe()}" for m in cls.metrics]
-        out.append("")
-    from aerohumanoid.mission.metrics import RECORDER_METRICS, RUN_METRICS
-
-    out += ["every run (the runner's own metrics)", *(f"    metric {m.describe()}" for m in RECORDER_METRICS),
-            *(f"    metric {m.describe()}" for m in RUN_METRICS), ""]
-    return "\n".join(out)
-
-
 def cmd_behaviors(args: argparse.Namespace) -> int:
+    from aerohumanoid.mission.behaviors_text import behaviors_text
+
     sys.stdout.write(behaviors_text())
     return 0
 

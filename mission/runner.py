@@ -95,6 +95,8 @@ class Runner:
         self.done = False
         self.outcome = "failed"
         self.reason: str | None = None
+        self.result: RunResult | None = None
+        """How the run ended, once its report is written (a stop signal then raised after it leaves it here)."""
         """Why the fallback runs: 'failed' or 'aborted'."""
         self.error: str | None = None
         self._n_messages = 0
@@ -570,7 +572,8 @@ class Runner:
             if problem:
                 output_error = problem if not output_error else f"{output_error}; {problem}"
                 self._say(escape(problem), "bold red")
-        return RunResult(self.outcome, report, self.log_path, self.report_path, records, output_error)
+        self.result = RunResult(self.outcome, report, self.log_path, self.report_path, records, output_error)
+        return self.result
 
 
 def run_mission(compiled: CompiledMission, backend: Backend, **kwargs: Any) -> RunResult:

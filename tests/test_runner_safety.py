@@ -213,6 +213,30 @@ def _cli(tmp_path: Path, *extra: str, text: str = SHORT_HOVER, **popen) -> subpr
     return subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env, **popen)
 
 
+def test_a_stop_signal_as_the_report_is_written_still_prints_where_the_run_left_it(tmp_path, monkeypatch, capsys):
+    """SIGTERM while the report is being written waits until it is (signals.held) and is raised after: the
+    run's summary, log and report lines are still printed, then one line says the signal came as the run
+    ended, exit 1. Before, the command said only "interrupted", with no word of the report it had written."""
+    from aerohumanoid.mission import runner as runner_mod
+
+    real = runner_mod.write_report
+
+    def write_report(path, report):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real(path, report)
+
+    monkeypatch.setattr(runner_mod, "write_report", write_report)
+    mission = _mission(tmp_path, "mission: w\nsteps:\n  - wait: {seconds: 0.2}\n")
+    report, log = tmp_path / "run.json", tmp_path / "run.csv"
+    code = main(["run", str(mission), "--report", str(report), "--log", str(log), "--no-record"])
+    out, err = capsys.readouterr()
+    assert code == 1
+    assert json.loads(report.read_text())["outcome"] == "succeeded" and log.stat().st_size > 0
+    assert f"report: {report}" in out and f"log: {log}" in out, out
+    assert err.strip().splitlines()[-1] == ("mission: error: interrupted as the run ended, after its log and report "
+                                            "were written"), err
+
+
 @pytest.mark.scenario
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
 def test_sigterm_and_sighup_act_like_ctrl_c_and_land(tmp_path, sig):
