@@ -148,7 +148,9 @@ def stop_signals(gated: bool = False) -> Iterator[None]:
     """Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt while a run is on (main thread only), and one
     that Python lost is raised again by :func:`check`. One the process ignores stays ignored: ``nohup``'s
     SIGHUP, a sweep worker's Ctrl-C (the parent stops the sweep; mission/sweep_pool.py). ``gated``: the
-    :class:`Gate` is shut until the caller opens it, inside its ``try`` (the runner)."""
+    :class:`Gate` is shut until the caller opens it, inside its ``try`` (the runner). One kept but not
+    acted on when the block ends (it came as the block's last lines ran) is raised again once the
+    handlers before it are back, for them to act on."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
@@ -164,11 +166,16 @@ def stop_signals(gated: bool = False) -> Iterator[None]:
            if signal.getsignal(sig) is not signal.SIG_IGN}
     hook = sys.unraisablehook
     sys.unraisablehook = dropping(KeyboardInterrupt, hook)
+    ended = False
     try:
         yield
+        ended = True
     finally:
         for sig, handler in old.items():
             signal.signal(sig, handler)
         sys.unraisablehook = hook
+        left = _untaken[:1] if ended else []  # kept (the gate) as the block ended, and acted on by nobody
         _untaken.clear()
         GATE.shut = False
+        for sig in left:  # delivered again, to whoever owns the signal now: not lost
+            signal.raise_signal(sig)

@@ -535,3 +535,30 @@ def test_a_stop_signal_that_comes_while_the_gate_is_shut_waits_for_check_or_the_
             wrote.append(True)  # the block runs to its end first
         assert wrote
     assert not GATE.shut  # open again once the run's handlers are gone
+
+
+def test_a_stop_signal_kept_as_the_run_ends_goes_to_the_handler_before_it():
+    """A SIGHUP kept by the shut gate as the run's block ends, which nothing acted on, is raised again
+    once the handlers from before the run are back: the process's own handler gets it, it is not lost."""
+    import os
+    import signal
+
+    from aerohumanoid.mission.signals import GATE, stop_signals
+
+    got: list[int] = []
+    before = signal.signal(signal.SIGHUP, lambda signum, frame: got.append(signum))
+    try:
+        with stop_signals(gated=True):
+            assert GATE.shut
+            os.kill(os.getpid(), signal.SIGHUP)
+            sum(range(10000))  # the runner's handler has run: kept, not raised
+            assert not got
+        sum(range(10000))
+        assert got == [signal.SIGHUP]
+        with pytest.raises(KeyboardInterrupt), stop_signals():  # one raised in the block is not sent twice
+            os.kill(os.getpid(), signal.SIGHUP)
+            sum(range(10000))
+        sum(range(10000))
+        assert got == [signal.SIGHUP]
+    finally:
+        signal.signal(signal.SIGHUP, before)
