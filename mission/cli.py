@@ -196,21 +196,21 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise
     hold()  # Ctrl-C waits until the runner is inside its own handling of it (it releases it there)
     log_writer.begin()  # the run starts: its log replaces an earlier one from here on
+    runner: Any = None
     try:
         run_args = replay.RunArgs(args.file, args.seed, args.set or [], getattr(args, "robot", None))
         runner = Runner(compiled, backend, log=log_writer, report_path=report_path, console=console,
                         realtime=args.realtime, observers=[run_args, *observers, *_operator(mission.name)])
         try:
             result, late = runner.run(), False  # releases the held Ctrl-C inside its own handling of it
-        except KeyboardInterrupt:  # one that came once the report was being written: it was, all of it
-            if runner.result is None:
-                raise
-            result, late = runner.result, True
-    finally:
-        try:
-            release()  # raises a Ctrl-C that came as the run ended: the world is closed all the same
         finally:
-            _close_quietly(backend)
+            release()  # raises a Ctrl-C that came as the run ended
+    except KeyboardInterrupt:  # one that came once the report was being written: it was, all of it
+        if runner is None or runner.result is None:
+            raise
+        result, late = runner.result, True
+    finally:
+        _close_quietly(backend)  # the world is closed all the same
     r = result.report
     style = "green" if result.outcome == "succeeded" else "red"
     rtf = r["real_time_factor"]

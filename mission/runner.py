@@ -40,7 +40,7 @@ from aerohumanoid.mission.report import StepRecord, describe_left, leave_safe, w
 from aerohumanoid.mission.run_types import Frame as _Frame
 from aerohumanoid.mission.run_types import MachineModel as _Model
 from aerohumanoid.mission.run_types import RunResult
-from aerohumanoid.mission.signals import GATE, check, defer, held, release, resume, stop_signals, taken
+from aerohumanoid.mission.signals import Gate, check, defer, held, release, resume, stop_signals, taken
 from aerohumanoid.mission.steps import Step, declared_outcomes, unimplemented
 
 __all__ = ["RunResult", "Runner", "StepRecord", "declared_outcomes", "run_mission", "unimplemented"]
@@ -95,9 +95,11 @@ class Runner:
         self.done = False
         self.outcome = "failed"
         self.reason: str | None = None
+        """Why the fallback runs: 'failed' or 'aborted'."""
         self.result: RunResult | None = None
         """How the run ended, once its report is written (a stop signal then raised after it leaves it here)."""
-        """Why the fallback runs: 'failed' or 'aborted'."""
+        self._gate = Gate()
+        """Shut, a stop signal waits for the next tick's check() (mission/signals.py): see run()."""
         self.error: str | None = None
         self._n_messages = 0
         self._next_attempt: tuple[Step, int] | None = None
@@ -113,9 +115,10 @@ class Runner:
         self._last_progress = self.wall0
         status = self.console.status("starting") if self.console.is_terminal else None
         try:
-            with stop_signals(gated=True):
+            with stop_signals(gated=True) as gate:
+                self._gate = gate
                 try:
-                    GATE.shut = False
+                    gate.shut = False
                     release()  # a Ctrl-C the CLI held back since it built the runner lands here
                     check()  # a stop signal that came while the handlers were put in
                     if self.log is None and self.log_path is not None:
@@ -124,26 +127,26 @@ class Runner:
                     if status:
                         status.start()
                     self._begin()
-                    GATE.shut = True  # outside a try, a stop signal waits for check() (mission/signals.py)
+                    gate.shut = True  # outside a try, a stop signal waits for check() (mission/signals.py)
                 except KeyboardInterrupt as e:
-                    GATE.shut = True
+                    gate.shut = True
                     self._interrupt(taken(e))
                 except Exception as e:
-                    GATE.shut = True
+                    gate.shut = True
                     self._fatal(f"cannot start: {e}" if isinstance(e, _SetupFailed) else
                                 f"cannot start: {type(e).__name__}: {e}")
                 while not self.done:
                     try:
-                        GATE.shut = False
+                        gate.shut = False
                         check()  # a stop signal kept, or one Python lost
                         self._tick()
                         self._progress(status)
-                        GATE.shut = True
+                        gate.shut = True
                     except KeyboardInterrupt as e:
-                        GATE.shut = True
+                        gate.shut = True
                         self._interrupt(taken(e))
                     except Exception as e:  # a bug of the runner or compiler: still leave a log and report
-                        GATE.shut = True
+                        gate.shut = True
                         self._fatal(f"internal error: {type(e).__name__}: {e}")
                 with held():  # a stop signal now waits until the log and the report are written
                     self._close_outputs(status)
@@ -414,7 +417,10 @@ class Runner:
         if self.paused:
             self._resume_now()
         in_fallback = bool(self.frames) and self.frames[0].step.path_str in self.compiled.fallbacks
-        try:
+        gate, was = self._gate, self._gate.shut
+        try:  # a second stop signal acts at once here, even if the abort's own work blocks
+            gate.shut = False
+            check()  # one kept while the gate was shut
             top = self.frames[0].step if self.frames else None
             self._origin = [f.step for f in self.frames]
             while self.frames:
@@ -432,18 +438,31 @@ class Runner:
                 self._say("interrupted: running the fallback (Ctrl-C again to skip it)", "bold red")
             self.reason = "aborted"
             self._enter(route.trigger)
-        except KeyboardInterrupt:
+        except KeyboardInterrupt as e:
+            gate.shut = was
+            taken(e)
             self._end("aborted")
         except Exception as e:
+            gate.shut = was
             self.error = f"internal error while aborting: {type(e).__name__}: {e}"
             self._end("aborted")
+        finally:
+            gate.shut = was
 
     def _fatal(self, message: str) -> None:
         self.error = message
-        while self.frames:
-            f = self.frames.pop()
-            self._exit_quietly(f)
-            self._record(f, Outcome.FAILED, message)
+        gate, was = self._gate, self._gate.shut
+        try:  # as in _interrupt: a stop signal acts at once, and skips the rest of the exits
+            gate.shut = False
+            while self.frames:
+                f = self.frames.pop()
+                self._exit_quietly(f)
+                self._record(f, Outcome.FAILED, message)
+        except KeyboardInterrupt as e:
+            gate.shut = was
+            taken(e)
+        finally:
+            gate.shut = was
         self._end("failed")
 
     def _end(self, outcome: str) -> None:

@@ -35,19 +35,29 @@ def _raise_pending() -> None:
         raise _interrupt(signum)
 
 
+_held: dict[int, Any] = {}
+"""Each signal :func:`hold` took → the handler :func:`release` gives it back (SIGINT: KeyboardInterrupt)."""
+
+
 def hold() -> None:
-    """From now until :func:`release`, Ctrl-C is remembered, not acted on. The CLI holds it from
-    handing Ctrl-C to the runner until the runner is inside the code that handles it, so no
-    interrupt falls between the two and ends a started run without its landing or its report."""
+    """From now until :func:`release`, Ctrl-C, SIGTERM and SIGHUP are remembered, not acted on (one the
+    process ignores stays ignored). The CLI holds them from handing Ctrl-C to the runner until the
+    runner is inside the code that handles them, so no stop signal falls between the two and ends a
+    started run without its landing or its report (SIGTERM's default action: the process killed)."""
     if _main_thread():
         _pending.clear()
-        signal.signal(signal.SIGINT, _remember)
+        for sig in _stop_signals(signal.SIGINT):
+            if (handler := signal.getsignal(sig)) is not signal.SIG_IGN and handler is not _remember:
+                signal.signal(sig, _remember)
+                _held[sig] = signal.default_int_handler if sig == signal.SIGINT else handler
 
 
 def release() -> None:
-    """Ctrl-C is KeyboardInterrupt again; one that came while held is raised here (idempotent)."""
-    if _main_thread() and signal.getsignal(signal.SIGINT) is _remember:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
+    """Each held signal gets its handler back (Ctrl-C: KeyboardInterrupt); one that came while held is
+    raised here (idempotent). One whose handler is another's by now (the runner's) stays held."""
+    if _main_thread():
+        for sig in [s for s in _held if signal.getsignal(s) is _remember]:
+            signal.signal(sig, _held.pop(sig))
     _raise_pending()
 
 
@@ -81,8 +91,9 @@ where the exception is printed ("Exception ignored in ...") and lost; :func:`che
 
 
 def taken(e: KeyboardInterrupt) -> str:
-    """The runner has caught ``e``: what stopped the run, for its report."""
-    _untaken.clear()
+    """The runner has caught ``e``: what stopped the run, for its report. Only the signal it took is
+    dropped: another, kept as it was being caught, is still raised by the next :func:`check`."""
+    del _untaken[:1]
     return f"stopped by {e.args[0]}" if e.args and str(e.args[0]).startswith("SIG") else "interrupted (Ctrl-C)"
 
 
@@ -144,15 +155,16 @@ def dropping(kind: type[BaseException], hook: Any) -> Any:
 
 
 @contextmanager
-def stop_signals(gated: bool = False) -> Iterator[None]:
+def stop_signals(gated: bool = False) -> Iterator[Gate]:
     """Ctrl-C, SIGTERM and SIGHUP raise KeyboardInterrupt while a run is on (main thread only), and one
     that Python lost is raised again by :func:`check`. One the process ignores stays ignored: ``nohup``'s
     SIGHUP, a sweep worker's Ctrl-C (the parent stops the sweep; mission/sweep_pool.py). ``gated``: the
-    :class:`Gate` is shut until the caller opens it, inside its ``try`` (the runner). One kept but not
-    acted on when the block ends (it came as the block's last lines ran) is raised again once the
-    handlers before it are back, for them to act on."""
+    :class:`Gate` is shut until the caller opens it, inside its ``try`` (the runner). It yields the gate
+    the caller sets: :data:`GATE`, or off the main thread one nothing reads (so a run in a thread never
+    opens the gate of the main thread's). One kept but not acted on when the block ends (it came as
+    the block's last lines ran) is raised as KeyboardInterrupt once the handlers before it are back."""
     if threading.current_thread() is not threading.main_thread():
-        yield
+        yield Gate()
         return
 
     def stop(signum: int, frame: Any) -> None:
@@ -168,7 +180,7 @@ def stop_signals(gated: bool = False) -> Iterator[None]:
     sys.unraisablehook = dropping(KeyboardInterrupt, hook)
     ended = False
     try:
-        yield
+        yield GATE
         ended = True
     finally:
         for sig, handler in old.items():
@@ -177,5 +189,5 @@ def stop_signals(gated: bool = False) -> Iterator[None]:
         left = _untaken[:1] if ended else []  # kept (the gate) as the block ended, and acted on by nobody
         _untaken.clear()
         GATE.shut = False
-        for sig in left:  # delivered again, to whoever owns the signal now: not lost
-            signal.raise_signal(sig)
+    if left:  # not lost: raised as one in the block would have been (the CLI says the run had ended)
+        raise _interrupt(left[0])

@@ -537,28 +537,49 @@ def test_a_stop_signal_that_comes_while_the_gate_is_shut_waits_for_check_or_the_
     assert not GATE.shut  # open again once the run's handlers are gone
 
 
-def test_a_stop_signal_kept_as_the_run_ends_goes_to_the_handler_before_it():
-    """A SIGHUP kept by the shut gate as the run's block ends, which nothing acted on, is raised again
-    once the handlers from before the run are back: the process's own handler gets it, it is not lost."""
+def test_a_stop_signal_kept_as_the_run_ends_is_raised_as_the_blocks_end():
+    """A SIGHUP kept by the shut gate as the run's block ends, which nothing acted on, is raised as
+    KeyboardInterrupt as the block ends, once the handlers from before the run are back (not sent to
+    them: SIGTERM's default action would kill the process before the world is closed). One raised
+    inside the block is not raised twice."""
     import os
     import signal
 
-    from aerohumanoid.mission.signals import GATE, stop_signals
+    from aerohumanoid.mission.signals import GATE, stop_signals, taken
 
     got: list[int] = []
     before = signal.signal(signal.SIGHUP, lambda signum, frame: got.append(signum))
     try:
-        with stop_signals(gated=True):
-            assert GATE.shut
+        with pytest.raises(KeyboardInterrupt) as e, stop_signals(gated=True) as gate:
+            assert gate is GATE and gate.shut
             os.kill(os.getpid(), signal.SIGHUP)
             sum(range(10000))  # the runner's handler has run: kept, not raised
-            assert not got
-        sum(range(10000))
-        assert got == [signal.SIGHUP]
-        with pytest.raises(KeyboardInterrupt), stop_signals():  # one raised in the block is not sent twice
+        assert taken(e.value) == "stopped by SIGHUP" and not got and not GATE.shut
+        with pytest.raises(KeyboardInterrupt), stop_signals():
             os.kill(os.getpid(), signal.SIGHUP)
             sum(range(10000))
         sum(range(10000))
-        assert got == [signal.SIGHUP]
+        assert not got
     finally:
         signal.signal(signal.SIGHUP, before)
+
+
+def test_a_run_in_another_thread_sets_a_gate_of_its_own():
+    """Off the main thread stop_signals installs nothing and yields a gate nothing reads: a run there
+    never opens or shuts the main thread's (signals.GATE)."""
+    import threading
+
+    from aerohumanoid.mission.signals import GATE, stop_signals
+
+    gates = []
+
+    def run() -> None:
+        with stop_signals(gated=True) as gate:
+            gate.shut = False
+            gates.append(gate)
+
+    with stop_signals(gated=True):
+        thread = threading.Thread(target=run)
+        thread.start()
+        thread.join()
+        assert gates and gates[0] is not GATE and GATE.shut

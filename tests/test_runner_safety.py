@@ -237,6 +237,86 @@ def test_a_stop_signal_as_the_report_is_written_still_prints_where_the_run_left_
                                             "were written"), err
 
 
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP, signal.SIGINT])
+def test_a_stop_signal_after_the_reports_handlers_are_back_is_still_the_runs(tmp_path, monkeypatch, capsys, sig):
+    """A stop signal landing after held() has put the runner's handlers back, as the run's block ends,
+    is raised as KeyboardInterrupt (the run's), not sent to the handler from before the run: SIGTERM's
+    default action killed the process before the world was closed, and Ctrl-C went to the CLI's own."""
+    from aerohumanoid.mission import runner as runner_mod
+    from aerohumanoid.mission import signals
+
+    wrote, real_write, real_raise = [], runner_mod.write_report, signals._raise_pending
+
+    def write_report(path, report):
+        wrote.append(True)
+        return real_write(path, report)
+
+    def raise_pending():  # held()'s last step, after its handlers are restored
+        if wrote and len(wrote) == 1:
+            wrote.append(True)
+            os.kill(os.getpid(), sig)
+        return real_raise()
+
+    monkeypatch.setattr(runner_mod, "write_report", write_report)
+    monkeypatch.setattr(signals, "_raise_pending", raise_pending)
+    mission = _mission(tmp_path, "mission: w\nsteps:\n  - wait: {seconds: 0.2}\n")
+    report = tmp_path / "run.json"
+    code = main(["run", str(mission), "--report", str(report), "--log", str(tmp_path / "run.csv"), "--no-record"])
+    out, err = capsys.readouterr()
+    assert len(wrote) == 2 and code == 1 and f"report: {report}" in out, (out, err)
+    assert err.strip().splitlines()[-1].endswith("interrupted as the run ended, after its log and report were written")
+
+
+def test_sigterm_between_the_command_and_the_runner_lands_in_the_run(tmp_path, monkeypatch):
+    """SIGTERM after the command has started the run but before the runner's handlers are in: held
+    (signals.hold) and raised inside the run, like Ctrl-C: aborted, fallback, report. Its default action
+    had killed the process there, with the old log already emptied and no report."""
+    from aerohumanoid.mission.runner import Runner
+
+    real = Runner.run
+
+    def run(self):
+        os.kill(os.getpid(), signal.SIGTERM)
+        return real(self)
+
+    monkeypatch.setattr(Runner, "run", run)
+    mission = _mission(tmp_path, "mission: w\nsteps:\n  - wait: {seconds: 0.2}\n")
+    report = tmp_path / "run.json"
+    assert main(["run", str(mission), "--report", str(report), "--log", str(tmp_path / "run.csv"), "--no-record"]) == 1
+    assert json.loads(report.read_text())["outcome"] == "aborted"
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL  # given back after the run
+
+
+def test_a_second_stop_signal_acts_at_once_while_the_abort_itself_blocks(tmp_path):
+    """The abort's own work (here an observer entering the fallback, blocked 10 s) is cut by a second
+    stop signal at once, and the run ends aborted without the rest of its fallback: the gate is open
+    inside the abort. Shut, the second signal had waited for the blocked call to return."""
+    import threading
+
+    from test_runner import make
+
+    class Blocking:
+        started = finished = False
+
+        def on_state(self, t, state):
+            if "fallback" in state and not self.started:
+                self.started = True
+                threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGINT)).start()
+                time.sleep(10.0)  # a blocked write or link call
+                self.finished = True
+
+    def first(robot):
+        if robot.ticks == 5:
+            os.kill(os.getpid(), signal.SIGINT)
+
+    blocking = Blocking()
+    runner, *_ = make("mission: a\nsteps:\n  - forever: {}\n", tmp_path, StubRobot(on_step=first),
+                      observers=[blocking])
+    result = runner.run()
+    assert blocking.started and not blocking.finished and result.outcome == "aborted"
+    assert ("forever_0", "aborted") in steps_of(result)
+
+
 @pytest.mark.scenario
 @pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGHUP])
 def test_sigterm_and_sighup_act_like_ctrl_c_and_land(tmp_path, sig):
