@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import time
 
 from rich.console import Console
 
@@ -35,3 +36,11 @@ class RunConsole(Console):
             devnull = os.open(os.devnull, os.O_WRONLY)
             os.dup2(devnull, fd)  # the interpreter's last flush at exit then finds nothing to fail on
             os.close(devnull)
+
+
+def progress_text(state: str, t: float, t0: float, wall0: float, paused: bool) -> str:
+    """The run's progress line: its state, robot time ``t`` and real-time factor since ``t0`` (robot
+    time) and ``wall0`` (``time.monotonic``)."""
+    wall = time.monotonic() - wall0
+    rtf = (t - t0) / wall if wall > 0 else 0.0
+    return f"{state}   t = {t:.1f} s   ×{rtf:.1f} real time" + ("   PAUSED" if paused else "")

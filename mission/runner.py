@@ -31,7 +31,7 @@ from rich.markup import escape
 from aerohumanoid.behaviors.base import Behavior, Context, Outcome
 from aerohumanoid.mission.backend import Backend
 from aerohumanoid.mission.compiler import ABORT, FALLBACK, FINALS, RETRY, SEPARATOR, CompiledMission
-from aerohumanoid.mission.console import RunConsole
+from aerohumanoid.mission.console import RunConsole, progress_text
 from aerohumanoid.mission.errors import MissionInvalid
 from aerohumanoid.mission.logwriter import LogWriter
 from aerohumanoid.mission.metrics import MetricsRecorder
@@ -459,8 +459,10 @@ class Runner:
                 self._exit_quietly(f)
                 self._record(f, Outcome.FAILED, message)
         except KeyboardInterrupt as e:
-            gate.shut = was
-            taken(e)
+            gate.shut = True  # a further one waits: the steps not exited are still recorded
+            why = taken(e)
+            while self.frames:
+                self._record(self.frames.pop(), Outcome.ABORTED, why)
         finally:
             gate.shut = was
         self._end("failed")
@@ -544,11 +546,7 @@ class Runner:
             self._say(escape(self._progress_text()), "dim")
 
     def _progress_text(self) -> str:
-        robot = self.backend.time - self.t0
-        wall = time.monotonic() - self.wall0
-        rtf = robot / wall if wall > 0 else 0.0
-        paused = "   PAUSED" if self.paused else ""
-        return f"{self.model.state}   t = {self.backend.time:.1f} s   ×{rtf:.1f} real time{paused}"
+        return progress_text(self.model.state, self.backend.time, self.t0, self.wall0, self.paused)
 
     def _finish(self) -> RunResult:
         left = leave_safe(self.backend, self.outcome)

@@ -356,3 +356,25 @@ def test_a_log_too_large_for_the_file_limit_does_not_skip_the_landing(tmp_path):
     assert report["robot_left"]["on_feet"] and report["robot_left"]["rotors"] == "off"
     assert "logging stopped" in report["log_error"]
     assert os.path.getsize(tmp_path / "run.csv") <= 60_000
+
+
+def test_a_stop_signal_while_a_failure_is_handled_still_records_every_step(tmp_path, monkeypatch):
+    """The backend breaks (the run fails) and a stop signal lands while the steps are being exited:
+    the rest are not exited, but each is still in the report, aborted by the signal, and the run ends
+    failed with its report."""
+    from stub_robot import Forever
+
+    def broken(robot):
+        if robot.ticks == 5:
+            raise RuntimeError("link lost")
+
+    def finish_interrupted(self, ctx, outcome):
+        os.kill(os.getpid(), signal.SIGTERM)
+
+    monkeypatch.setattr(Forever, "on_exit", finish_interrupted, raising=False)
+    text = "mission: s\non_failure: none\nsteps:\n  - sequence:\n      name: seq\n      steps:\n        - forever: {}\n"
+    result, *_ = run(text, tmp_path, StubRobot(on_step=broken))
+    assert result.outcome == "failed" and "link lost" in result.report["error"]
+    assert ("seq", "aborted") in steps_of(result), steps_of(result)
+    seq = next(s for s in result.report["steps"] if s["name"] == "seq")
+    assert seq["message"] == "stopped by SIGTERM"
