@@ -86,7 +86,7 @@ def test_server_advertises_the_channels_on_loopback():
         server.stop()
 
 
-@pytest.mark.realtime  # a paced run: its subscription must come within its first half second
+@pytest.mark.realtime  # a paced run: its telemetry subscription must come while it runs
 def test_a_running_mission_streams_its_states_and_ticks(tmp_path):
     pub = FoxglovePublisher()
     server = LiveServer(pub.context, port=0)
@@ -122,7 +122,7 @@ def test_a_running_mission_streams_its_states_and_ticks(tmp_path):
                         if c["topic"] == "/robot/telemetry":  # created when the run starts: subscribe then
                             subs[2], telemetry_id = c["topic"], c["id"]
                             _subscribe(ws, 2, telemetry_id)
-                    if d["op"] == "status" and "Unknown channel" in d.get("message", "") and retries < 20:
+                    if d["op"] == "status" and "Unknown channel" in d.get("message", "") and retries < 200:
                         # foxglove-sdk 0.30 may take a subscribe that follows an advertise at once before it
                         # knows the channel for this client; a client tries again, after a moment (at once,
                         # all the retries once went by before the server knew it, on a loaded machine)
@@ -143,7 +143,9 @@ def test_a_running_mission_streams_its_states_and_ticks(tmp_path):
     assert states == ["wait_0", "last", "succeeded"]
     assert [e for d in got["/mission/events"] if (e := json.loads(d)["event"]) != "probe"] == ["start", "end"]
     ticks = [json.loads(d)["t"] for d in got["/robot/telemetry"]]
-    assert len(ticks) > len(rows) // 2  # subscribed within the first half second of a 1 s paced run
+    # subscribed while the run went on: how soon after the channel's advertise depends on the SDK and the
+    # load (0.80 s into the 1 s run once, on a loaded 2-core machine), so no more than a tenth is asked for
+    assert len(ticks) >= 10, (len(ticks), len(rows))
     tail = [float(r["t"]) for r in rows[-len(ticks):]]
     assert ticks == pytest.approx(tail, abs=1e-8)  # every tick since subscribing, in order, none lost
 
