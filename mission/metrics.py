@@ -11,7 +11,7 @@ computed over the rows logged in ``"hover"`` segments. Other metrics a behaviour
   ``sample(name, value, reduce="mean")`` reports their mean (e.g. ``walk_speed``, m/s).
 
 Every name a behaviour puts is declared on its class (``Behavior.metrics``); the recorder's own are
-:data:`RECORDER_METRICS`, and :func:`metric_problem` checks a scenario's ``expect.metrics`` names
+:data:`RECORDER_METRICS`, and :class:`MetricCatalog` checks a scenario's ``expect.metrics`` names
 against them (docs/missions.md, "Metrics"; docs/testing.md, "Expectations").
 """
 
@@ -20,6 +20,7 @@ from __future__ import annotations
 import math
 from collections import defaultdict
 from collections.abc import Mapping
+from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Literal
 
 from aerohumanoid.behaviors.base import Metric
@@ -150,39 +151,60 @@ class MetricsRecorder:
         return out
 
 
+@dataclass(frozen=True)
+class MetricCatalog:
+    """What a run of one mission can report: the metrics its behaviours declare (fallbacks included),
+    the recorder's and the run's, its behaviours' keys and the segments its steps open. Built once
+    per mission (:meth:`of`), for every name of a scenario file."""
+
+    known: dict[str, Metric]
+    keys: list[str]
+    segments: frozenset[str]
+
+    @classmethod
+    def of(cls, mission: Mission) -> MetricCatalog:
+        known = {m.name: m for m in (*RECORDER_METRICS, *RUN_METRICS)}
+        keys: set[str] = set()
+        segments: set[str] = set()
+        for s in mission.walk():
+            if s.behavior is not None:
+                keys.add(s.key)
+                known.update((m.name, m) for m in s.behavior.metrics)
+                segments |= s.behavior.opens_segments(s.args)
+        return cls(known, sorted(keys), frozenset(segments))
+
+    def problem(self, name: str) -> str | None:
+        """Why ``name``, a scenario's ``expect.metrics`` key (``placement_error``, ``hover_max_position.2``,
+        ``mean_total_thrust.fly``), cannot be in the report of a run; None if it can."""
+        known, keys = self.known, self.keys
+        base, dot, rest = name.partition(".")
+        metric = known.get(base)
+        if metric is None:
+            return _unknown(name, base, known)
+        if metric.segment is not None and metric.segment not in self.segments:
+            return (f"{base} is computed over {metric.segment} segments, and no step of this mission opens one "
+                    f"(fly with hover > 0 does)")
+        if metric.axes:
+            last = len(metric.axes) - 1
+            if not dot or rest in [str(i) for i in range(last + 1)]:
+                return None
+            near = f"; did you mean '{base}.{metric.axes.index(rest)}'?" if rest in metric.axes else ""
+            return f"'{name}': {base} is per axis ({', '.join(metric.axes)}): index it .0 to .{last}{near}"
+        if metric.per_behavior:
+            if dot and rest in keys:
+                return None
+            if not dot:
+                return (f"'{name}' is per behaviour: name one, as '{base}.{(keys or ['fly'])[0]}' (this "
+                        f"mission's behaviours: {', '.join(keys)})")
+            return f"'{name}': this mission has no '{rest}' behaviour (it has {', '.join(keys)}){hint(rest, keys)}"
+        if dot:
+            return f"'{name}': {base} is a single number ({metric.unit}), it has no '.{rest}'"
+        return None
+
+
 def metric_problem(name: str, mission: Mission) -> str | None:
-    """Why ``name``, a scenario's ``expect.metrics`` key (``placement_error``, ``hover_max_position.2``,
-    ``mean_total_thrust.fly``), cannot be in the report of a run of ``mission``; None if it can. Known:
-    the metrics the mission's behaviours declare (fallbacks included), the recorder's and the run's."""
-    keys = sorted({s.key for s in mission.walk() if s.behavior is not None})
-    known = {m.name: m for m in (*RECORDER_METRICS, *RUN_METRICS)}
-    for s in mission.walk():
-        if s.behavior is not None:
-            known.update((m.name, m) for m in s.behavior.metrics)
-    base, dot, rest = name.partition(".")
-    metric = known.get(base)
-    if metric is None:
-        return _unknown(name, base, known)
-    if metric.segment is not None and not any(
-            metric.segment in s.behavior.opens_segments(s.args) for s in mission.walk() if s.behavior is not None):
-        return (f"{base} is computed over {metric.segment} segments, and no step of this mission opens one "
-                f"(fly with hover > 0 does)")
-    if metric.axes:
-        last = len(metric.axes) - 1
-        if not dot or rest in [str(i) for i in range(last + 1)]:
-            return None
-        near = f"; did you mean '{base}.{metric.axes.index(rest)}'?" if rest in metric.axes else ""
-        return f"'{name}': {base} is per axis ({', '.join(metric.axes)}): index it .0 to .{last}{near}"
-    if metric.per_behavior:
-        if dot and rest in keys:
-            return None
-        if not dot:
-            return (f"'{name}' is per behaviour: name one, as '{base}.{(keys or ['fly'])[0]}' (this mission's "
-                    f"behaviours: {', '.join(keys)})")
-        return f"'{name}': this mission has no '{rest}' behaviour (it has {', '.join(keys)}){hint(rest, keys)}"
-    if dot:
-        return f"'{name}': {base} is a single number ({metric.unit}), it has no '.{rest}'"
-    return None
+    """:meth:`MetricCatalog.problem` of one name (a file of several builds the catalog once)."""
+    return MetricCatalog.of(mission).problem(name)
 
 
 def _unknown(name: str, base: str, known: Mapping[str, Metric]) -> str:

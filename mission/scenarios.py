@@ -284,10 +284,11 @@ def _scenario(item: Node, errs: _Errors, states: set[str] | None, compiled: Any)
                 errs.at(snode, f"{prefix}no state '{snode.value}' in the mission{_near(snode.value, states)}")
     mnode = enode.get("metrics") if enode is not None else None
     if mnode is not None and mnode.kind == "map" and compiled is not None:
-        from aerohumanoid.mission.metrics import metric_problem
+        from aerohumanoid.mission.metrics import MetricCatalog
 
+        catalog = MetricCatalog.of(compiled.mission)
         for key in mnode.value:  # a name the run cannot report fails only after it (docs/testing.md)
-            problem = metric_problem(key, compiled.mission)
+            problem = catalog.problem(key)
             if problem is not None:
                 errs.at(mnode.key_pos(key), prefix + problem)
     if len(errs.list) > n0 or expect is None:
