@@ -108,9 +108,9 @@ class SitlRefused(Exception):
 def _check_faults(robot: Any, opts: SitlOptions) -> None:
     """Every ``--dead-servo`` names a servo and every ``--untracked`` a tracked body of this world: an
     unknown name would inject no fault, and a fault test would pass for nothing."""
-    for option, what, known in (("--dead-servo", ("servo", "servos"), servo_names(robot)),
-                                ("--untracked", ("tracked body", "tracked bodies"), tracked_bodies(robot))):
-        given = opts.dead_servos if option == "--dead-servo" else opts.untracked
+    for option, what, given, known in (
+            ("--dead-servo", ("servo", "servos"), opts.dead_servos, servo_names(robot)),
+            ("--untracked", ("tracked body", "tracked bodies"), opts.untracked, tracked_bodies(robot))):
         unknown = sorted(set(given) - set(known))
         if unknown:
             raise SitlRefused(f"{option} {unknown[0]}: world '{opts.world}' has no such {what[0]} "
