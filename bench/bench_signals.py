@@ -3,14 +3,17 @@
 
     python bench/bench_signals.py [--runs 40] [--signal SIGTERM] [--seed 1] [--latest 1.8]
 
-Starts `mission run` on a 14 s hover (PyBullet, headless) in a process of its own, sends it the
-signal after a uniform random delay in [0.05, --latest] s (its start-up, its ticks and its end all
-fall in that span), and sorts each run by what it left:
+Starts `mission run` (the console script's module) on a 14 s hover (PyBullet, headless) in a
+process of its own, sends it the signal after a uniform random delay in [0.05, --latest] s (its
+start-up, its ticks and its end all fall in that span), and sorts each run by what it left:
 
 - ``aborted``: the signal landed in the run: aborted, fallback, report written;
 - ``ended first``: the run ended before the signal was sent (no signal sent);
 - ``after its report``: the signal came as the run ended: the report says how it ended, exit 1;
-- ``before the run``: the process ended before the runner started: nothing ran, no outputs;
+- ``before the run``: the command ended before the runner started, with its one line and 128 + the
+  signal's number: nothing ran, no outputs;
+- ``killed before``: the signal's default action killed the process before the command took the
+  signals (the interpreter's own start-up): nothing ran, no outputs;
 - ``killed after``: the process died of the signal after the run, its outputs complete;
 - ``BAD``: a traceback, or a run that started (its log has rows) and left no report.
 
@@ -41,7 +44,7 @@ steps:
 def one(folder: Path, i: int, signum: int, delay: float) -> tuple[str, str]:
     """(kind, detail) of one run signalled after ``delay`` s."""
     report, log = folder / f"r{i}.json", folder / f"l{i}.csv"
-    cmd = [sys.executable, "-m", "aerohumanoid.mission.cli", "run", str(folder / "m.yaml"), "--report", str(report),
+    cmd = [sys.executable, "-m", "aerohumanoid.mission.entry", "run", str(folder / "m.yaml"), "--report", str(report),
            "--log", str(log), "--no-record"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, cwd=folder)
     time.sleep(delay)
@@ -58,8 +61,11 @@ def one(folder: Path, i: int, signum: int, delay: float) -> tuple[str, str]:
         return "ended first", detail
     if outcome == "aborted":
         return "aborted", detail
+    if outcome is None and proc.returncode < 0:
+        return "killed before", detail
     if outcome is None:
-        return "before the run", detail
+        said = err.strip().endswith("before the run started; nothing ran")
+        return ("before the run" if said and proc.returncode == 128 + signum else "BAD"), detail
     return ("killed after" if proc.returncode < 0 else "after its report"), detail
 
 
@@ -82,7 +88,7 @@ def main() -> None:
                 print(detail, flush=True)
             print(f"\r{i + 1}/{args.runs}", end="", file=sys.stderr, flush=True)
     print(file=sys.stderr)
-    order = ("aborted", "ended first", "after its report", "before the run", "killed after", "BAD")
+    order = ("aborted", "ended first", "after its report", "before the run", "killed before", "killed after", "BAD")
     print(f"{args.signal}, {args.runs} runs: " + ", ".join(f"{k} {kinds[k]}" for k in order))
 
 

@@ -2,11 +2,13 @@
 an exit code, no traceback.
 
 Exit codes: 0 success; 1 the mission failed or was aborted, or a stop signal came as it ended (or the
-world could not be run); 2 invalid input (mission file, log, arguments); 130 Ctrl-C before the run.
+world could not be run); 2 invalid input (mission file, log, arguments); 128 + the signal's number
+for a stop signal before the run: 130 Ctrl-C, 143 SIGTERM, 129 SIGHUP.
 
-Only the standard library is imported at module level, and :func:`main` takes over Ctrl-C first:
-until the runner starts (which then owns Ctrl-C: abort, fallback, log and report), an interrupt
-ends the command quietly with exit 130, whether it comes while importing, parsing or checking.
+Only the standard library is imported at module level, and :func:`main` takes over the stop signals
+(Ctrl-C, SIGTERM, SIGHUP; one the process ignores stays ignored) first: until the runner starts
+(which then owns them: abort, fallback, log and report), one ends the command quietly with one line
+and 128 + its number, whether it comes while importing, parsing, checking or building the world.
 """
 
 from __future__ import annotations
@@ -28,21 +30,49 @@ if TYPE_CHECKING:
     from aerohumanoid.mission.outputs import StandardOutput
 
 EXIT_INTERRUPTED = 130
+"""Ctrl-C before the run (128 + SIGINT); SIGTERM's is 143 and SIGHUP's 129 (:func:`_stopped_before`)."""
 
 
 class _Interrupted(BaseException):
-    """Ctrl-C before the run started (a BaseException: no ``except Exception`` swallows it)."""
+    """A stop signal before the run started (a BaseException: no ``except Exception`` swallows it)."""
 
 
-_SIGINT_SEEN = False
-"""A Ctrl-C came before the run: an extension module being imported may turn the _Interrupted it
-raised into an ImportError (numpy does), which then still means "interrupted", not "internal error"."""
+_SIGINT_SEEN = 0
+"""The stop signal that came before the run (0: none). An extension module being imported may turn
+the _Interrupted it raised into an ImportError (numpy does), which then still means "interrupted",
+not "internal error"."""
 
 
 def _interrupted(signum: int, frame: object) -> None:
     global _SIGINT_SEEN
-    _SIGINT_SEEN = True
+    _SIGINT_SEEN = _SIGINT_SEEN or signum
     raise _Interrupted
+
+
+def _take_stop_signals() -> dict[int, Any]:
+    """Each stop signal :func:`main` takes → its handler before: Ctrl-C always (a test run in a
+    script's background ignores it, and still wants it), SIGTERM and SIGHUP unless ignored (``nohup``)."""
+    from aerohumanoid.mission.signals import STOP_SIGNALS  # the standard library only
+
+    taken: dict[int, Any] = {}
+    try:
+        taken[signal.SIGINT] = signal.signal(signal.SIGINT, _interrupted)
+        for sig in (getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n)):
+            if signal.getsignal(sig) is not signal.SIG_IGN:
+                taken[sig] = signal.signal(sig, _interrupted)
+    except ValueError:  # not the main thread: signals are not ours to set
+        pass
+    return taken
+
+
+def _stopped_before(signum: int) -> int:
+    """Say that a stop signal ended the command before the run started; its exit code, 128 + its number."""
+    what = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
+    try:
+        print(f"mission: {what} before the run started; nothing ran", file=sys.stderr)
+    except (OSError, ValueError):  # a terminal gone with its hangup: the exit code still says it
+        pass
+    return 128 + signum
 
 
 def _check_interrupted() -> None:
@@ -54,11 +84,20 @@ def _check_interrupted() -> None:
         raise _Interrupted
 
 
+_STOP_TAKEN: dict[int, Any] = {}
+"""The stop signals :func:`main` took (:func:`_take_stop_signals`) → their handlers before."""
+
+
 def _runner_takes_ctrl_c() -> None:
-    """From here on Ctrl-C is the runner's KeyboardInterrupt: abort the step, run the fallback."""
+    """From here on a stop signal is the command's KeyboardInterrupt (the sweep stops cleanly on it)."""
+    from aerohumanoid.mission.signals import raise_as_interrupt
+
     _check_interrupted()
     try:
         signal.signal(signal.SIGINT, signal.default_int_handler)
+        for sig in _STOP_TAKEN:  # SIGTERM and SIGHUP, as main took them
+            if sig != signal.SIGINT:
+                signal.signal(sig, raise_as_interrupt)
     except ValueError:  # not the main thread: signals are not ours to set
         pass
 
@@ -471,30 +510,26 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``mission`` console script; returns the exit code."""
-    global _SIGINT_SEEN
-    _SIGINT_SEEN = False
-    try:
-        previous = signal.signal(signal.SIGINT, _interrupted)
-    except ValueError:  # not the main thread
-        previous = None
+    global _SIGINT_SEEN, _STOP_TAKEN
+    _SIGINT_SEEN = 0
+    _STOP_TAKEN = previous = _take_stop_signals()
     hook = sys.unraisablehook
     try:
         from aerohumanoid.mission.signals import dropping  # the standard library only
 
         sys.unraisablehook = dropping(_Interrupted, hook)
         code = _main(argv)
-        if previous is not None and signal.getsignal(signal.SIGINT) is _interrupted:
-            _check_interrupted()  # the command ran to its end past a Ctrl-C the interpreter lost
+        if any(signal.getsignal(sig) is _interrupted for sig in previous):
+            _check_interrupted()  # the command ran to its end past a stop signal the interpreter lost
         return code
     except BaseException as e:
         if not isinstance(e, _Interrupted) and not (_SIGINT_SEEN and isinstance(e, Exception)):
             raise
-        print("mission: interrupted before the run started; nothing ran", file=sys.stderr)
-        return EXIT_INTERRUPTED
+        return _stopped_before(_SIGINT_SEEN or signal.SIGINT)
     finally:
         sys.unraisablehook = hook
-        if previous is not None:
-            signal.signal(signal.SIGINT, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
 
 
 def _main(argv: Sequence[str] | None) -> int:
@@ -537,8 +572,10 @@ def _command(argv: Sequence[str] | None, out: StandardOutput) -> int:
         code = int(args.func(args) or 0)
         sys.stdout.flush()  # what is still buffered fails here, not in the interpreter's flush at exit
         return code
-    except KeyboardInterrupt:
-        _err("interrupted")
+    except KeyboardInterrupt as e:
+        from aerohumanoid.mission.signals import what_stopped
+
+        _err(what_stopped(e).removesuffix(" (Ctrl-C)"))
         return 1
     except MissionError as e:
         print(e, file=sys.stderr)

@@ -1,9 +1,11 @@
-"""The ``mission`` console script's module: importing it takes over Ctrl-C before anything else loads.
+"""The ``mission`` console script's module: importing it takes over the stop signals before anything
+else loads.
 
-Until :func:`aerohumanoid.mission.cli.main` installs its own handler (exit 130 after cleaning up),
-Ctrl-C ends the process at once with exit 130 and one line, instead of a traceback from whatever
-module was being imported (docs/missions.md, "What a run leaves"). Only ``os``, ``signal`` and ``sys`` are
-imported here; the package's ``__init__`` imports nothing.
+Until :func:`aerohumanoid.mission.cli.main` installs its own handlers (128 + the signal's number after
+cleaning up), Ctrl-C, SIGTERM or SIGHUP ends the process at once with that exit code and one line,
+instead of a traceback from whatever module was being imported, or SIGTERM's silent death
+(docs/missions.md, "What a run leaves"). One the process ignores stays ignored (``nohup``). Only
+``os``, ``signal`` and ``sys`` are imported here; the package's ``__init__`` imports nothing.
 """
 
 from __future__ import annotations
@@ -16,12 +18,23 @@ EXIT_INTERRUPTED = 130
 
 
 def _exit_quietly(signum: int, frame: object) -> None:
-    os.write(2, b"mission: interrupted before the run started; nothing ran\n")
-    os._exit(EXIT_INTERRUPTED)
+    what = b"interrupted" if signum == signal.SIGINT else b"stopped by " + signal.Signals(signum).name.encode()
+    try:
+        os.write(2, b"mission: " + what + b" before the run started; nothing ran\n")
+    finally:
+        os._exit(128 + signum)
 
+
+_TAKEN: list[int] = []
+"""The signals this module took."""
 
 try:
     signal.signal(signal.SIGINT, _exit_quietly)
+    _TAKEN.append(signal.SIGINT)
+    for _name in ("SIGTERM", "SIGHUP"):  # mission/signals.py's STOP_SIGNALS, not imported here
+        if hasattr(signal, _name) and signal.getsignal(getattr(signal, _name)) is not signal.SIG_IGN:
+            signal.signal(getattr(signal, _name), _exit_quietly)
+            _TAKEN.append(getattr(signal, _name))
 except ValueError:  # imported outside the main thread: not the console script
     pass
 
@@ -30,7 +43,10 @@ def main() -> int:
     """Run the CLI with ``sys.argv``; returns the exit code."""
     from aerohumanoid.mission.cli import main as cli_main
 
-    return cli_main(sys.argv[1:])
+    code = cli_main(sys.argv[1:])
+    for sig in _TAKEN:  # the command has run: not "nothing ran" any more, but each signal's own action
+        signal.signal(sig, signal.SIG_DFL)
+    return code
 
 
 if __name__ == "__main__":

@@ -28,6 +28,16 @@ def _interrupt(signum: int) -> KeyboardInterrupt:
     return KeyboardInterrupt(*(() if signum == signal.SIGINT else (signal.Signals(signum).name,)))
 
 
+def raise_as_interrupt(signum: int, frame: Any) -> None:
+    """A handler that raises the signal's KeyboardInterrupt, for SIGTERM and SIGHUP as for Ctrl-C."""
+    raise _interrupt(signum)
+
+
+def what_stopped(e: KeyboardInterrupt) -> str:
+    """What a stop signal's KeyboardInterrupt says stopped the run: ``stopped by SIGTERM``, or Ctrl-C."""
+    return f"stopped by {e.args[0]}" if e.args and str(e.args[0]).startswith("SIG") else "interrupted (Ctrl-C)"
+
+
 def _raise_pending() -> None:
     if _pending:
         signum = _pending[0]
@@ -36,20 +46,21 @@ def _raise_pending() -> None:
 
 
 _held: dict[int, Any] = {}
-"""Each signal :func:`hold` took → the handler :func:`release` gives it back (SIGINT: KeyboardInterrupt)."""
+"""Each signal :func:`hold` took → the handler :func:`release` gives it (its KeyboardInterrupt)."""
 
 
 def hold() -> None:
     """From now until :func:`release`, Ctrl-C, SIGTERM and SIGHUP are remembered, not acted on (one the
-    process ignores stays ignored). The CLI holds them from handing Ctrl-C to the runner until the
-    runner is inside the code that handles them, so no stop signal falls between the two and ends a
-    started run without its landing or its report (SIGTERM's default action: the process killed)."""
+    process ignores stays ignored), and from then on each raises its KeyboardInterrupt. The CLI holds
+    them from the moment its run starts until the runner is inside the code that handles them, so no
+    stop signal falls between the two and ends a started run without its landing or its report
+    (SIGTERM's default action: the process killed; the CLI's own before the run: "nothing ran")."""
     if _main_thread():
         _pending.clear()
         for sig in _stop_signals(signal.SIGINT):
             if (handler := signal.getsignal(sig)) is not signal.SIG_IGN and handler is not _remember:
                 signal.signal(sig, _remember)
-                _held[sig] = signal.default_int_handler if sig == signal.SIGINT else handler
+                _held[sig] = signal.default_int_handler if sig == signal.SIGINT else raise_as_interrupt
 
 
 def release() -> None:
@@ -94,7 +105,7 @@ def taken(e: KeyboardInterrupt) -> str:
     """The runner has caught ``e``: what stopped the run, for its report. Only the signal it took is
     dropped: another, kept as it was being caught, is still raised by the next :func:`check`."""
     del _untaken[:1]
-    return f"stopped by {e.args[0]}" if e.args and str(e.args[0]).startswith("SIG") else "interrupted (Ctrl-C)"
+    return what_stopped(e)
 
 
 def check() -> None:

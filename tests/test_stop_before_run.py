@@ -1,0 +1,123 @@
+"""SIGTERM and SIGHUP before the run end the command as Ctrl-C does: one line, 128 + the signal's
+number, nothing written; one the process ignores stays ignored (docs/missions.md, "What a run leaves")."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from aerohumanoid.mission.cli import main
+
+MISSIONS = Path(__file__).parent.parent / "missions"
+FIX = Path(__file__).parent / "fixtures"
+
+_CHILD = ("import signal, sys\n"
+          "if sys.argv[1] == 'ignore-hup': signal.signal(signal.SIGHUP, signal.SIG_IGN)  # nohup's\n"
+          "import aerohumanoid.mission.entry as entry\n"
+          "sys.stdout.write('ready\\n'); sys.stdout.flush()\n"
+          "sys.argv = ['mission', *sys.argv[2:]]\n"
+          "sys.exit(entry.main())\n")
+
+
+def _signal_after(sig: int, delay: float, *argv: str, ignore_hup: bool = False) -> subprocess.CompletedProcess:
+    """Start the console script's module, wait until it is imported, send ``sig`` ``delay`` s later."""
+    p = subprocess.Popen([sys.executable, "-c", _CHILD, "ignore-hup" if ignore_hup else "-", *argv],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert p.stdout is not None and p.stdout.readline() == "ready\n"
+    time.sleep(delay)
+    p.send_signal(sig)
+    out, err = p.communicate(timeout=60)
+    return subprocess.CompletedProcess(p.args, p.returncode, out, err)
+
+
+def _files() -> list[str]:
+    return sorted(str(p) for p in MISSIONS.glob("*.yaml"))
+
+
+@pytest.mark.parametrize(("sig", "delay"), [(signal.SIGTERM, 0.0), (signal.SIGTERM, 0.05), (signal.SIGTERM, 0.2),
+                                            (signal.SIGHUP, 0.05)])
+def test_a_stop_signal_while_importing_parsing_or_checking_ends_the_command_with_one_line(sig, delay):
+    files = _files()
+    r = _signal_after(sig, delay, "validate", *files)
+    assert "Traceback" not in r.stderr and "KeyboardInterrupt" not in r.stderr, r.stderr
+    finished = r.stdout.count(": ok (") == len(files)
+    # it had finished already: exit 0, or killed as the interpreter tore down its handlers
+    if not (finished and r.returncode in (0, -sig)):
+        name = signal.Signals(sig).name
+        assert r.returncode == 128 + sig, (r.returncode, r.stdout, r.stderr)
+        assert r.stderr.strip().splitlines() == [f"mission: stopped by {name} before the run started; nothing ran"]
+
+
+def test_a_hangup_the_process_ignores_stays_ignored_before_the_run():
+    """``nohup mission validate ...``: the hangup changes nothing, every file is checked."""
+    files = _files()
+    r = _signal_after(signal.SIGHUP, 0.05, "validate", *files, ignore_hup=True)
+    assert r.returncode == 0, (r.returncode, r.stderr)
+    assert r.stdout.count(": ok (") == len(files)
+
+
+def test_sigterm_before_the_runner_starts_writes_nothing(tmp_path):
+    hover = (MISSIONS / "hover.yaml").read_text()
+    mission = tmp_path / "m.yaml"
+    mission.write_text(hover.replace("hover: 30", "hover: 600").replace("timeout: 60", "timeout: 900"))
+    codes = set()
+    for delay in (0.0, 0.3):
+        log, rep = tmp_path / f"l{delay}.csv", tmp_path / f"r{delay}.json"
+        r = _signal_after(signal.SIGTERM, delay, "run", str(mission), "--log", str(log), "--report", str(rep),
+                          "--no-record")
+        assert "Traceback" not in r.stderr, r.stderr
+        assert r.returncode in (1, 143), r.stderr
+        codes.add(r.returncode)
+        if r.returncode == 143:
+            said = r.stderr.strip().splitlines()[-1]
+            assert said == "mission: stopped by SIGTERM before the run started; nothing ran"
+            assert not log.exists() and not rep.exists()
+        else:  # the runner had started: aborted, fallback run, log and report kept
+            assert json.loads(rep.read_text())["outcome"] == "aborted"
+    assert 143 in codes
+
+
+def test_sigterm_while_checking_in_process_gives_its_handler_back(monkeypatch, capsys):
+    import aerohumanoid.mission.language as language
+
+    def stopped(*a: object, **k: object) -> None:
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(5)
+
+    monkeypatch.setattr(language, "load_mission", stopped)
+    before = signal.getsignal(signal.SIGTERM)
+    assert main(["validate", str(FIX / "valid_min.yaml")]) == 143
+    assert capsys.readouterr().err == "mission: stopped by SIGTERM before the run started; nothing ran\n"
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_sigterm_as_the_summary_is_printed_says_so_after_the_report(tmp_path, monkeypatch, capsys):
+    """After the run, SIGTERM raises its KeyboardInterrupt like Ctrl-C (its default action had killed
+    the process there, -15 and no word): the report is whole, and the command says what stopped it."""
+    from aerohumanoid.mission.console import RunConsole
+
+    printed = RunConsole.print
+    sent: list[bool] = []
+
+    def print_then_stop(self: RunConsole, *a: object, **k: object) -> None:
+        if not sent and str(a[0]).startswith("[bold green]succeeded"):
+            sent.append(True)
+            os.kill(os.getpid(), signal.SIGTERM)
+        printed(self, *a, **k)
+
+    monkeypatch.setattr(RunConsole, "print", print_then_stop)
+    mission = tmp_path / "m.yaml"
+    mission.write_text("mission: w\nsteps:\n  - wait: {seconds: 0.2}\n")
+    rep = tmp_path / "r.json"
+    assert main(["run", str(mission), "--log", str(tmp_path / "l.csv"), "--report", str(rep), "--no-record"]) == 1
+    assert sent
+    assert "mission: error: stopped by SIGTERM" in capsys.readouterr().err
+    assert json.loads(rep.read_text())["outcome"] == "succeeded"
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
