@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import re
-import signal
 import socket
 import sys
 from collections.abc import Sequence
@@ -227,25 +226,20 @@ def robot_backend(file: str, mission: Any) -> Any:
     except ImportError as e:
         _err(f"the robot needs its device libraries ({e}); pip install -e '.[robot]'")
         return 1
-    previous = signal.signal(signal.SIGTERM, signal.default_int_handler)  # SIGTERM acts like Ctrl-C
-    try:
+    try:  # a stop signal meanwhile: links closed, nothing armed, "nothing ran" (mission/cli.py's main)
         backend = connect(cfg, mission.robot, mission)
-        backend.restore_on_close = lambda: signal.signal(signal.SIGTERM, previous)
         print(f"{mission.name}: on robot '{cfg.robot}' ({cfg.flight_unit.link}), pre-flight checks passed; "
               "it arms once the behaviours are set up")
         return backend
     except PreflightFailed as e:
-        signal.signal(signal.SIGTERM, previous)
         _err("pre-flight checks failed, nothing armed:")
         for p in e.problems:
             print(f"  - {p}", file=sys.stderr)
         return 2
     except ImportError as e:  # pyserial for a serial link, say
-        signal.signal(signal.SIGTERM, previous)
         _err(f"the robot needs its device libraries ({e}); pip install -e '.[robot]'")
         return 1
     except (OSError, ValueError, OverflowError) as e:
-        signal.signal(signal.SIGTERM, previous)
         _err(f"cannot reach the robot: {e}")
         return 1
 

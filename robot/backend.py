@@ -20,7 +20,7 @@ import math
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 import numpy as np
@@ -121,8 +121,6 @@ class RobotBackend:
         self._closing = threading.Event()
         self._keepalive_thread: threading.Thread | None = None
         self.keepalives = 0
-        self.restore_on_close: Callable[[], Any] | None = None
-        """Called last by close() (the CLI restores its SIGTERM handler with it)."""
         self.mocap_poses = mocap.poses()
         self._state = self._sense()
 
@@ -408,8 +406,6 @@ class RobotBackend:
                     except Exception:  # noqa: BLE001 - closing every device matters more than one's error
                         pass
             self.link.close()
-            if self.restore_on_close is not None:
-                self.restore_on_close()
 
 
 def _camera_name(cfg: RobotFile) -> str:

@@ -121,3 +121,40 @@ def test_sigterm_as_the_summary_is_printed_says_so_after_the_report(tmp_path, mo
     assert "mission: error: stopped by SIGTERM" in capsys.readouterr().err
     assert json.loads(rep.read_text())["outcome"] == "succeeded"
     assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
+
+
+NOWHERE = """\
+robot: lab
+flight_unit: {link: "udpout:127.0.0.1:9", heartbeat_timeout: 3.0}
+servos: {driver: sitl, port: "tcp://127.0.0.1:9"}
+mocap: {driver: sitl, hostname: "tcp://127.0.0.1:9", robot_body: aerohumanoid}
+"""
+
+
+def test_sigterm_during_the_robots_pre_flight_closes_its_links_and_arms_nothing(tmp_path, monkeypatch, capsys):
+    """The pre-flight waits for the flight unit's heartbeat (3 s here, from nobody): SIGTERM there
+    ends the command as before the run, with the links it had opened closed and no output written."""
+    import threading
+
+    from aerohumanoid.robot import preflight
+
+    real = preflight.connect
+    opened: list[object] = []
+
+    def connect(*a: object, **k: object) -> object:
+        threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        t0 = time.monotonic()
+        try:
+            return real(*a, **k)
+        finally:
+            opened.append(time.monotonic() - t0)
+
+    monkeypatch.setattr(preflight, "connect", connect)
+    (tmp_path / "m.yaml").write_text("mission: w\nsteps:\n  - wait: {seconds: 0.2}\n")
+    (tmp_path / "robot.yaml").write_text(NOWHERE)
+    log, rep = tmp_path / "l.csv", tmp_path / "r.json"
+    assert main(["run", str(tmp_path / "m.yaml"), "--robot", str(tmp_path / "robot.yaml"), "--log", str(log),
+                 "--report", str(rep)]) == 143
+    assert capsys.readouterr().err.endswith("mission: stopped by SIGTERM before the run started; nothing ran\n")
+    assert opened and opened[0] < 2.0  # cut short, not the heartbeat's whole wait
+    assert not log.exists() and not rep.exists()
