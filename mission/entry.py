@@ -28,15 +28,21 @@ def _exit_quietly(signum: int, frame: object) -> None:
 _TAKEN: list[int] = []
 """The signals this module took."""
 
-try:
-    signal.signal(signal.SIGINT, _exit_quietly)
-    _TAKEN.append(signal.SIGINT)
-    for _name in ("SIGTERM", "SIGHUP"):  # mission/signals.py's STOP_SIGNALS, not imported here
-        if hasattr(signal, _name) and signal.getsignal(getattr(signal, _name)) is not signal.SIG_IGN:
-            signal.signal(getattr(signal, _name), _exit_quietly)
-            _TAKEN.append(getattr(signal, _name))
-except ValueError:  # imported outside the main thread: not the console script
-    pass
+def _take_stop_signals() -> None:
+    if "multiprocessing.spawn" in sys.modules:  # a worker multiprocessing spawned (a scenario's, a sweep's):
+        return  # it imports the parent's main module again, this one or the script that imports it
+    try:
+        signal.signal(signal.SIGINT, _exit_quietly)
+        _TAKEN.append(signal.SIGINT)
+        for name in ("SIGTERM", "SIGHUP"):  # mission/signals.py's STOP_SIGNALS, not imported here
+            if hasattr(signal, name) and signal.getsignal(getattr(signal, name)) is not signal.SIG_IGN:
+                signal.signal(getattr(signal, name), _exit_quietly)
+                _TAKEN.append(getattr(signal, name))
+    except ValueError:  # imported outside the main thread: not the console script
+        pass
+
+
+_take_stop_signals()
 
 
 def main() -> int:

@@ -113,6 +113,7 @@ def cmd_test(args: argparse.Namespace) -> int:
 
     from aerohumanoid.mission.console import RunConsole as Console
     from aerohumanoid.mission.scenarios import load_scenarios
+    from aerohumanoid.mission.signals import what_stopped
 
     files, bad = [], False
     for file in args.files:
@@ -136,16 +137,22 @@ def cmd_test(args: argparse.Namespace) -> int:
     log_dir = Path(args.out) if args.out else None
     results = []
     wall0 = time.monotonic()
-    for sf, s, r in _run_all(todo, log_dir, args.jobs):
-        results.append(r)
-        mark = "[green]pass[/green]" if r.passed else "[red]FAIL[/red]"
-        console.print(f"{mark} {escape(sf.file)}::{s.name}  {r.outcome} after {r.robot_time:.1f} s "
-                      f"({r.wall_time:.1f} s wall)")
-        if not r.passed and args.verbose:
-            console.print(escape(r.output))
-        if any("interrupted (Ctrl-C)" in st.get("message", "") for st in r.report.get("steps", [])):
-            console.print("[bold red]interrupted: the remaining scenarios do not run[/bold red]")
-            break
+    stopped: str | None = None
+    try:
+        for sf, s, r in _run_all(todo, log_dir, args.jobs):
+            results.append(r)
+            mark = "[green]pass[/green]" if r.passed else "[red]FAIL[/red]"
+            console.print(f"{mark} {escape(sf.file)}::{s.name}  {r.outcome} after {r.robot_time:.1f} s "
+                          f"({r.wall_time:.1f} s wall)")
+            if not r.passed and args.verbose:
+                console.print(escape(r.output))
+            if (stopped := _stopped(r)) is not None:  # the signal aborted this one's run: no more
+                break
+    except KeyboardInterrupt as e:  # between two runs, or while the workers ran them
+        stopped = what_stopped(e)
+    if stopped is not None:
+        console.print(f"[bold red]{escape(stopped)} after {len(results)} of {len(todo)} scenarios; the rest do "
+                      "not run[/bold red]")
     wall = time.monotonic() - wall0
     wide = console if console.is_terminal else Console(highlight=False, width=200, emoji=False)  # a log stays readable
     wide.print(results_table(results))
@@ -162,15 +169,36 @@ def cmd_test(args: argparse.Namespace) -> int:
             print(f"mission: error: cannot write --junit {args.junit}: {e.strerror or e}", file=sys.stderr)
             return 1
         console.print(f"junit: {escape(args.junit)}")
-    return 1 if failed else 0
+    return 1 if failed or stopped is not None else 0
+
+
+def _stopped(r: Any) -> str | None:
+    """What stopped a scenario's run (Ctrl-C, SIGTERM, SIGHUP: the runner's message on the aborted step)."""
+    for st in r.report.get("steps", []):
+        if (m := st.get("message", "")).startswith(("interrupted (Ctrl-C)", "stopped by SIG")):
+            return m
+    return None
+
+
+class _NotRun(Exception):
+    """A worker stopped by a signal runs no other scenario (the pool has queued it one already)."""
+
+
+_WORKER_STOPPED = False
+"""In a worker: a stop signal aborted one of its runs."""
 
 
 def _run_one(file: str, name: str, log_dir: Path | None) -> Any:
     """Worker: load ``file`` and run its scenario ``name`` (the result without its per-tick rows)."""
     from aerohumanoid.mission.scenarios import load_scenarios, run_scenario
 
+    global _WORKER_STOPPED
+    if _WORKER_STOPPED:
+        raise _NotRun(name)
     sf = load_scenarios(file)
-    return run_scenario(sf, next(s for s in sf.scenarios if s.name == name), log_dir=log_dir, keep_rows=False)
+    r = run_scenario(sf, next(s for s in sf.scenarios if s.name == name), log_dir=log_dir, keep_rows=False)
+    _WORKER_STOPPED = _stopped(r) is not None
+    return r
 
 
 def _run_all(todo: list[tuple[Any, Any]], log_dir: Path | None, jobs: int) -> Any:
@@ -184,12 +212,22 @@ def _run_all(todo: list[tuple[Any, Any]], log_dir: Path | None, jobs: int) -> An
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
 
-    with ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
+    try:  # stopped (or broken off): no other scenario starts
         futures = [pool.submit(_run_one, sf.file, s.name, log_dir) for sf, s in todo]
         for (sf, s), fut in zip(todo, futures, strict=True):
-            r = fut.result()
+            try:
+                r = fut.result()
+            except KeyboardInterrupt as e:
+                if e.args:  # SIGTERM or SIGHUP, sent to this process alone: the running runs abort on it too
+                    for proc in list(getattr(pool, "_processes", {}).values()):
+                        if proc.is_alive():
+                            proc.terminate()
+                raise  # a terminal's Ctrl-C reached the workers' runs itself (one process group)
             r.scenario = s
             yield sf, s, r
+    finally:
+        pool.shutdown(wait=True, cancel_futures=True)
 
 
 def _jobs(text: str) -> int:
@@ -212,7 +250,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
                    help="run N scenarios at a time, each in its own process (default 1)")
     p.add_argument("-v", "--verbose", action="store_true", help="print a failed scenario's run")
-    p.set_defaults(func=cmd_test)
+    p.set_defaults(func=cmd_test, takes_ctrl_c=True)  # stops after the run a stop signal aborted, with its table
 
 
 add_parser = register
