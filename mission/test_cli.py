@@ -196,7 +196,11 @@ def _run_one(file: str, name: str, log_dir: Path | None) -> Any:
     if _WORKER_STOPPED:
         raise _NotRun(name)
     sf = load_scenarios(file)
-    r = run_scenario(sf, next(s for s in sf.scenarios if s.name == name), log_dir=log_dir, keep_rows=False)
+    try:
+        r = run_scenario(sf, next(s for s in sf.scenarios if s.name == name), log_dir=log_dir, keep_rows=False)
+    except KeyboardInterrupt:  # a second signal, as its report was written: it was, and the parent is told
+        _WORKER_STOPPED = True
+        raise
     _WORKER_STOPPED = _stopped(r) is not None
     return r
 
@@ -220,14 +224,31 @@ def _run_all(todo: list[tuple[Any, Any]], log_dir: Path | None, jobs: int) -> An
                 r = fut.result()
             except KeyboardInterrupt as e:
                 if e.args:  # SIGTERM or SIGHUP, sent to this process alone: the running runs abort on it too
-                    for proc in list(getattr(pool, "_processes", {}).values()):
-                        if proc.is_alive():
-                            proc.terminate()
+                    for proc in _workers(pool):
+                        proc.terminate()
                 raise  # a terminal's Ctrl-C reached the workers' runs itself (one process group)
             r.scenario = s
             yield sf, s, r
     finally:
-        pool.shutdown(wait=True, cancel_futures=True)
+        workers = _workers(pool)
+        pool.shutdown(wait=False, cancel_futures=True)
+        # a worker's run takes a stop signal as an abort, not as its end: the pool, which ends a worker
+        # with one (a broken pool), could wait for it for ever; one still there after its grace is killed
+        deadline = time.monotonic() + WORKER_GRACE
+        for proc in workers:
+            proc.join(max(0.0, deadline - time.monotonic()))
+            if proc.is_alive():
+                proc.kill()
+        pool.shutdown(wait=True)
+
+
+WORKER_GRACE = 10.0
+"""s a stopped ``mission test -j``'s workers have to end their runs (abort, fallback, report) and exit."""
+
+
+def _workers(pool: Any) -> list[Any]:
+    """The pool's live worker processes (``ProcessPoolExecutor`` keeps them in ``_processes``)."""
+    return [p for p in dict(getattr(pool, "_processes", None) or {}).values() if p.is_alive()]
 
 
 def _jobs(text: str) -> int:

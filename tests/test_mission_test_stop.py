@@ -69,7 +69,7 @@ def test_sigterm_to_the_command_alone_stops_its_workers(tmp_path):
     _when_a_log_has_rows(out, lambda: (proc.send_signal(signal.SIGTERM), sent.append(time.monotonic())))
     stdout, stderr = proc.communicate(timeout=120)
     assert sent, (stdout, stderr)
-    assert time.monotonic() - sent[0] < 20.0, "the workers ran on after the signal"
+    assert time.monotonic() - sent[0] < 30.0, "the workers ran on after the signal"  # their grace: 10 s
     assert proc.returncode == 1, (proc.returncode, stdout, stderr)
     assert "Traceback" not in stderr, stderr
     assert "stopped by SIGTERM after 0 of 3 scenarios; the rest do not run" in stdout, stdout
