@@ -546,6 +546,20 @@ def _main(argv: Sequence[str] | None) -> int:
             return 1 if why else 0
 
 
+def _parse(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespace:
+    """``parser.parse_args``, but an optional positional after an option is taken: argparse fills one
+    (``nargs="?"``) with nothing when an option follows the positionals before it, so that ``mission ctl
+    status --json hover`` left 'hover' unrecognised. A command names such a positional with
+    ``set_defaults(late_positional=NAME)``."""
+    args, extra = parser.parse_known_args(argv)
+    late = getattr(args, "late_positional", None)
+    if extra and late and getattr(args, late, None) is None and len(extra) == 1 and not extra[0].startswith("-"):
+        setattr(args, late, extra.pop())
+    if extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    return args
+
+
 def _command(argv: Sequence[str] | None, out: StandardOutput) -> int:
     from aerohumanoid.mission.errors import MissionError
 
@@ -554,10 +568,10 @@ def _command(argv: Sequence[str] | None, out: StandardOutput) -> int:
     try:
         if bad := next((a for a in argv if a.startswith("--") and a.partition("=")[2] == "--"), None):
             parser.error(f"argument {bad[:-3]}: expected one argument")  # argparse passes it on as []
-        args = parser.parse_args(argv)
+        args = _parse(parser, argv)
         if getattr(args, "listed_only", False):  # argv named it otherwise than command_of saw: define all
             parser = build_parser()
-            args = parser.parse_args(argv)
+            args = _parse(parser, argv)
     except SystemExit as e:  # argparse printed its message (--help: on standard output, whose errors it drops)
         sys.stdout.flush()
         if out.error is not None:

@@ -39,4 +39,4 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("action", choices=COMMANDS)
     p.add_argument("run", nargs="?", help="mission name, pid or socket path (default: the only running one)")
     p.add_argument("--json", action="store_true", help="print the run's answer as JSON")
-    p.set_defaults(func=cmd_ctl)
+    p.set_defaults(func=cmd_ctl, late_positional="run")  # also `mission ctl status --json RUN`

@@ -136,3 +136,20 @@ def test_find_names_the_runs_or_says_there_are_none(tmp_path):
     with pytest.raises(ControlError):
         find("gone", tmp_path)
     assert not (tmp_path / "gone-999999999.sock").exists()  # a dead run's socket is cleared away
+
+
+@pytest.mark.parametrize("argv", [["status", "--json", "nosuch"], ["status", "nosuch", "--json"],
+                                  ["--json", "status", "nosuch"]])
+def test_the_run_may_come_after_the_json_option(argv, capsys):
+    """argparse leaves an optional positional empty when an option comes before it: the CLI takes it."""
+    from aerohumanoid.mission.cli import main
+
+    assert main(["ctl", *argv]) == 2
+    assert capsys.readouterr().err == "mission ctl: error: no running mission matches 'nosuch'\n"
+
+
+def test_a_second_run_name_is_still_refused(capsys):
+    from aerohumanoid.mission.cli import main
+
+    assert main(["ctl", "status", "--json", "a", "b"]) == 2
+    assert "unrecognized arguments: a b" in capsys.readouterr().err
