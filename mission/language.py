@@ -100,9 +100,18 @@ class _Checker:
             line, col = where
         if (line, col) in self.refused:
             return  # a node the loader refused (e.g. a Python tag) is reported once, by the loader
-        if isinstance(where, Node) and (name := self.set_by.get(id(where))) is not None:
-            message += f" (the value of --set {name})"
+        if isinstance(where, Node) and self.set_by and (names := self._set_in(where)):
+            message += f" (the value of --set {', '.join(names)})"
         self.errors.append(MissionError(message, self.file, line, col))
+
+    def _set_in(self, node: Node) -> list[str]:
+        """The ``--set`` parameters that gave ``node`` or a value inside it (``to: [0, 0, ${h}]``)."""
+        found, todo = set(), [node]
+        while todo:
+            n = todo.pop()
+            found.add(self.set_by.get(id(n), ""))
+            todo.extend(n.value.values() if n.kind == "map" else n.value if n.kind == "seq" else ())
+        return sorted(found - {""})
 
     # ---- parameters -----------------------------------------------------------------------
 

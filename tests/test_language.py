@@ -317,7 +317,7 @@ def test_fly_targets_below_the_standing_height_are_refused():
     assert "below 0.35 m" in errs[0].message
 
 
-# ---- bounded input: aliases, depth, size, numbers (issue 14, item 6) -------------------------------
+# ---- bounded input: aliases, depth, size, numbers --------------------------------------------------
 
 
 HANG_GUARD = 10.0
@@ -403,7 +403,7 @@ def test_files_larger_than_the_limit_are_refused_unread(tmp_path):
     assert (e.line, e.col) == (3, 3) and "more than 1000 steps in one list" in e.message
 
 
-# ---- every error on one line with FILE:LINE:COL (item 7) --------------------------------------------
+# ---- every error on one line with FILE:LINE:COL ---------------------------------------------------
 
 
 @pytest.mark.parametrize("char", ["\x00", "\x1b", "\x7f", "\x85\x00", "\ufffe"])
@@ -449,7 +449,7 @@ def test_an_error_caused_by_an_earlier_one_is_not_reported_again():
     assert load_mission("x.yaml", {"height": "1.5"}, text=text.replace("  - drive: {distance: 1}\n", ""))
 
 
-# ---- numbers mean one thing: YAML 1.2 decimal numbers, text is never a number (item 8) --------------
+# ---- numbers mean one thing: YAML 1.2 decimal numbers, text is never a number ---------------------
 
 
 @pytest.mark.parametrize("written, value", [("1e3", 1000.0), ("1.5e+1", 15.0), ("2", 2), ("0.5", 0.5),
@@ -493,7 +493,7 @@ def test_names_are_literal_not_parameters():
     assert [(e.line, "cannot come from a parameter" in e.message) for e in errs] == [(1, True), (5, True), (6, True)]
 
 
-# ---- mission names fit every filesystem (item 11) ----------------------------------------------------
+# ---- mission names fit every filesystem ------------------------------------------------------------
 
 
 def test_mission_names_are_short_portable_file_names():
@@ -540,6 +540,15 @@ def test_a_set_value_its_use_refuses_is_an_error_at_the_use_naming_the_set():
     (err,) = text_errors(text, overrides={"h": "abc"})
     assert (err.line, err.col) == (4, 34) and err.message.endswith("got text 'abc' (the value of --set h)")
     (err,) = text_errors(text.replace("1.0", "'abc'"))  # the file's own value: no --set to name
+    assert "--set" not in err.message
+
+
+def test_a_check_of_a_list_names_the_set_that_gave_a_value_inside_it():
+    """``fly: {to: [0, 0, ${h}]}`` below the floor is an error at 'to', whose value --set gave in part."""
+    text = "mission: h\nparams: {h: 0.6}\nsteps:\n  - transform: {to: air}\n  - fly: {to: [0, 0, '${h}']}\n"
+    (err,) = text_errors(text, overrides={"h": "-5"})
+    assert "below" in err.message and err.message.endswith("(the value of --set h)"), err.message
+    (err,) = text_errors(text.replace("0.6", "-5"))
     assert "--set" not in err.message
 
 
