@@ -1,6 +1,6 @@
 """Start-up of `mission run`: wall time from starting the process to the first control tick, per
 shipped mission, with a cold and a warm design cache, against a baseline revision in the same run
-(issue 11 item 2: target <= 0.5 s; docs/architecture.md, "Start-up").
+(target <= 0.5 s; docs/architecture.md, "Start-up").
 
 Each measurement starts `python -m aerohumanoid.mission.entry run FILE` (what the `mission` script
 runs) and times, from just before the process is started, two lines it prints: `NAME: N steps in world

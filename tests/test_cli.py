@@ -242,7 +242,7 @@ def test_validate_refuses_devices_and_directories(tmp_path, capsys):
     assert err.count("not a regular file") == 2
 
 
-# ---- Ctrl-C before the run: exit 130, one line, no traceback (issue 14, item 3) -----------------
+# ---- Ctrl-C before the run: exit 130, one line, no traceback -----------------------------------
 
 _CHILD = ("import sys, aerohumanoid.mission.entry as entry\n"
           "sys.stdout.write('ready\\n'); sys.stdout.flush()\n"
@@ -376,7 +376,7 @@ def test_a_ctrl_c_python_loses_during_the_run_still_aborts_it(tmp_path, capsys, 
     assert "Traceback" not in err and "Exception ignored" not in err, err
 
 
-# ---- outputs never destroy inputs, and are probed before the world is built (items 4, 5) ---------
+# ---- outputs never destroy inputs, and are probed before the world is built ---------------------
 
 
 @pytest.mark.parametrize("how", ["same", "symlink", "hardlink", "relative"])
@@ -478,7 +478,7 @@ def test_ctrl_c_that_an_import_turns_into_an_import_error_still_exits_130(capsys
     assert capsys.readouterr().err == "mission: interrupted before the run started; nothing ran\n"
 
 
-# ---- start-up: only the command being run has its module imported (issue 11, item 2) ----------
+# ---- start-up: only the command being run has its module imported --------------------------
 
 
 def _commands(parser):

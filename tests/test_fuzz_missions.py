@@ -1,4 +1,4 @@
-"""Fuzzing ``mission validate`` with hypothesis (issue 14): mutations of every shipped mission, generated
+"""Fuzzing ``mission validate`` with hypothesis: mutations of every shipped mission, generated
 YAML trees, hostile YAML (alias bombs, depth, size) and raw bytes, plus ``--set`` values.
 
 Every case goes through the CLI's ``main`` and must end with exit 0 or 2, print no traceback and no

@@ -94,7 +94,7 @@ def test_undistort_points_inverts_distortion():
     np.testing.assert_allclose(undistort_points(distorted.reshape(-1, 2), k, d), ideal, atol=1e-4)
 
 
-# ---- values no camera has (issue 14) and files that are not calibrations ------------------------
+# ---- values no camera has and files that are not calibrations ------------------------
 
 
 def _k(fx: float, fy: float | None = None, cx: float = 319.5, cy: float = 239.5) -> list:

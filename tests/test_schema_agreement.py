@@ -1,4 +1,4 @@
-"""``mission schema`` agrees with ``mission validate`` (issue 14, item 10).
+"""``mission schema`` agrees with ``mission validate``.
 
 Every shipped mission and a corpus of mutants of them (wrong types, quoted and YAML 1.1 numbers,
 unknown keys, bad names, nulls, infinities, unknown worlds, ...) is checked both ways, with the

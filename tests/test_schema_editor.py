@@ -1,5 +1,5 @@
 """``mission schema`` in a real editor's server: yaml-language-server (the VS Code YAML extension's),
-spoken to over stdio LSP (issue 14, item 10). Skipped when the server is not installed
+spoken to over stdio LSP. Skipped when the server is not installed
 (``npm install -g yaml-language-server``)."""
 
 from __future__ import annotations
