@@ -215,6 +215,7 @@ def _run_all(todo: list[tuple[Any, Any]], log_dir: Path | None, jobs: int) -> An
         return
     import multiprocessing
     from concurrent.futures import ProcessPoolExecutor
+    from concurrent.futures.process import BrokenProcessPool
 
     pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
     try:  # stopped (or broken off): no other scenario starts
@@ -222,6 +223,8 @@ def _run_all(todo: list[tuple[Any, Any]], log_dir: Path | None, jobs: int) -> An
         for (sf, s), fut in zip(todo, futures, strict=True):
             try:
                 r = fut.result()
+            except BrokenProcessPool as e:  # a worker died (killed, out of memory, a crash): the pool with it
+                r = _died(sf, s, e)
             except KeyboardInterrupt as e:
                 if e.args:  # SIGTERM or SIGHUP, sent to this process alone: the running runs abort on it too
                     for proc in _workers(pool):
@@ -240,6 +243,15 @@ def _run_all(todo: list[tuple[Any, Any]], log_dir: Path | None, jobs: int) -> An
             if proc.is_alive():
                 proc.kill()
         pool.shutdown(wait=True)
+
+
+def _died(sf: Any, s: Any, e: BaseException) -> Any:
+    """The result of a scenario a worker's death took with it: an error, with the others' results kept."""
+    from aerohumanoid.mission.scenarios import ScenarioResult
+
+    r = ScenarioResult(sf.file, sf.compiled.mission.name, s)
+    r.error = f"not run to its end: a worker process died, and the pool with it ({e})"
+    return r
 
 
 WORKER_GRACE = 10.0

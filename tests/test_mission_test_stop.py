@@ -73,3 +73,42 @@ def test_sigterm_to_the_command_alone_stops_its_workers(tmp_path):
     assert proc.returncode == 1, (proc.returncode, stdout, stderr)
     assert "Traceback" not in stderr, stderr
     assert "stopped by SIGTERM after 0 of 3 scenarios; the rest do not run" in stdout, stdout
+
+
+def _workers_of(pid: int) -> list[int]:
+    """The scenario workers (multiprocessing's spawned processes) whose parent is ``pid`` (Linux /proc)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+                cmdline = (entry / "cmdline").read_bytes()
+            except OSError:
+                continue
+            if int(stat.rpartition(")")[2].split()[1]) == pid and b"spawn_main" in cmdline:
+                found.append(int(entry.name))
+    return found
+
+
+def test_a_worker_that_dies_costs_the_runs_it_took_not_the_table_or_the_junit(tmp_path):
+    f, out, junit = _files(tmp_path), tmp_path / "out", tmp_path / "j.xml"
+    out.mkdir()
+    proc = subprocess.Popen([sys.executable, "-m", "aerohumanoid.mission.entry", "test", str(f), "-j", "2",
+                             "--out", str(out), "--junit", str(junit)], stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    killed: list[int] = []
+
+    def kill_one() -> None:
+        if workers := _workers_of(proc.pid):
+            os.kill(workers[0], signal.SIGKILL)  # as the OOM killer does
+            killed.append(workers[0])
+
+    _when_a_log_has_rows(out, kill_one)
+    stdout, stderr = proc.communicate(timeout=120)
+    assert killed, (stdout, stderr)
+    assert proc.returncode == 1, (proc.returncode, stdout, stderr)
+    assert "Traceback" not in stderr and "internal error" not in stderr, stderr
+    assert "0 passed, 3 failed" in stdout, stdout
+    cases = list(ET.parse(junit).getroot().iter("testcase"))
+    assert len(cases) == 3
+    assert all("a worker process died" in (c.find("error").get("message") or "") for c in cases)
