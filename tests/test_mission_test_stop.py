@@ -29,10 +29,16 @@ def _files(tmp_path: Path) -> Path:
 def _when_a_log_has_rows(folder: Path, then: object, timeout: float = 60.0) -> threading.Thread:
     """Call ``then()`` once a scenario's log under ``folder`` has rows (its run is on)."""
 
+    def size(p: Path) -> int:
+        try:
+            return p.stat().st_size
+        except FileNotFoundError:  # the command's write probe of it (mission/outputs.py), just removed
+            return 0
+
     def watch() -> None:
         t0 = time.monotonic()
         while time.monotonic() - t0 < timeout:
-            if any(p.stat().st_size > 2000 for p in folder.glob("*.csv")):
+            if any(size(p) > 2000 for p in folder.glob("*.csv")):
                 then()  # type: ignore[operator]
                 return
             time.sleep(0.02)

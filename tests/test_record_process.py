@@ -10,6 +10,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
@@ -83,8 +84,11 @@ def test_the_record_process_writes_what_the_in_process_recorder_writes(tmp_path,
 def _wait_for_rows(log: Path, rows: int, proc: subprocess.Popen, timeout: float = 60.0) -> None:
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline and proc.poll() is None:
-        if log.is_file() and log.read_text().count("\n") > rows:
-            return
+        try:  # not there yet, or `mission run`'s write probe of it (mission/outputs.py) just removed it
+            if log.read_text().count("\n") > rows:  # the probe's file has 4 lines
+                return
+        except FileNotFoundError:
+            pass
         time.sleep(0.05)
     raise AssertionError(f"the run wrote no {rows} rows (exit {proc.poll()})")
 
@@ -105,20 +109,33 @@ def _summary(path: Path, timeout: float = 30.0):
         time.sleep(0.1)
 
 
-def _spawn(tmp_path: Path, seconds: float) -> tuple[subprocess.Popen, Path]:
-    file = tmp_path / "wait.yaml"
-    file.write_text(WAIT)
-    log = tmp_path / "run.csv"
-    proc = subprocess.Popen([sys.executable, "-m", "aerohumanoid.mission.entry", "run", str(file), "--set",
-                             f"s={seconds}", "--log", str(log), "--report", str(tmp_path / "run.json")],
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
-    return proc, log
+@pytest.fixture
+def spawn(tmp_path: Path) -> Iterator[Callable[[], tuple[subprocess.Popen, Path]]]:
+    """Start `mission run` of a 900 s wait (tens of seconds of wall time at any speed: a stop sent late
+    still lands in the run) in a session of its own; one a failed test left running is killed."""
+    procs: list[subprocess.Popen] = []
+
+    def start() -> tuple[subprocess.Popen, Path]:
+        file = tmp_path / "wait.yaml"
+        file.write_text(WAIT)
+        log = tmp_path / "run.csv"
+        proc = subprocess.Popen([sys.executable, "-m", "aerohumanoid.mission.entry", "run", str(file), "--set",
+                                 "s=900", "--log", str(log), "--report", str(tmp_path / "run.json")],
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
+        procs.append(proc)
+        return proc, log
+
+    yield start
+    for proc in procs:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.communicate()
 
 
-def test_a_killed_run_still_leaves_a_complete_record(tmp_path):
+def test_a_killed_run_still_leaves_a_complete_record(tmp_path, spawn):
     """SIGKILL of the run's process (nothing of it runs again): its record's process sees the pipe close
     and finishes the file, summary and all, with every tick it had been sent."""
-    proc, log = _spawn(tmp_path, 60.0)
+    proc, log = spawn()
     _wait_for_rows(log, 150, proc)
     os.kill(proc.pid, signal.SIGKILL)
     proc.communicate(timeout=30)
@@ -128,11 +145,11 @@ def test_a_killed_run_still_leaves_a_complete_record(tmp_path):
     assert counts["/robot/telemetry"] >= 100 and counts["/mission/state"] >= 1
 
 
-def test_a_ctrl_c_aborts_the_run_and_its_record_ends_with_it(tmp_path):
+def test_a_ctrl_c_aborts_the_run_and_its_record_ends_with_it(tmp_path, spawn):
     """Ctrl-C to the whole process group, as a terminal sends it: the run aborts through its fallback, and
     the record (its process in a session of its own) takes the run to its end: an ``end`` event with
     the outcome, and as many telemetry messages as the log has rows."""
-    proc, log = _spawn(tmp_path, 60.0)
+    proc, log = spawn()
     _wait_for_rows(log, 150, proc)
     os.killpg(proc.pid, signal.SIGINT)
     _, err = proc.communicate(timeout=60)
