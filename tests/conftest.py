@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import os
+import signal
 import warnings
 from pathlib import Path
 from typing import Any
@@ -150,11 +151,21 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
         terminalreporter.write_line(f"fuzzer: {sum(_FUZZ_CASES)} cases checked")
 
 
+def _hear_ctrl_c() -> None:
+    """A suite started in a script's background (``pytest &``) inherits an ignored Ctrl-C, and the runner
+    keeps a stop signal the process ignores ignored (``nohup``): the tests that stop a run of their own
+    with SIGINT then waited for ever. The test processes hear it as usual (the product's keeping of an
+    ignored one is tested in processes of their own, tests/test_stop_before_run.py)."""
+    if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+        signal.signal(signal.SIGINT, signal.default_int_handler)
+
+
 @pytest.hookimpl(tryfirst=True)  # before the tmp_path plugin reads the option
 def pytest_configure(config: pytest.Config) -> None:
     """An xdist worker's temporary folders go in ``<basetemp>/gwN``, not ``<basetemp>/popen-gwN``: a Unix
     socket path has at most 107 bytes, and a run's control socket lives under its test's tmp_path
     (tests/test_control.py); xdist's longer name took it past the limit."""
+    _hear_ctrl_c()
     worker = getattr(config, "workerinput", {}).get("workerid")
     basetemp = config.option.basetemp
     if worker and basetemp and Path(basetemp).name == f"popen-{worker}":
