@@ -105,13 +105,12 @@ class _Checker:
         self.errors.append(MissionError(message, self.file, line, col))
 
     def _set_in(self, node: Node) -> list[str]:
-        """The ``--set`` parameters that gave ``node`` or a value inside it (``to: [0, 0, ${h}]``)."""
-        found, todo = set(), [node]
-        while todo:
-            n = todo.pop()
-            found.add(self.set_by.get(id(n), ""))
-            todo.extend(n.value.values() if n.kind == "map" else n.value if n.kind == "seq" else ())
-        return sorted(found - {""})
+        """The ``--set`` parameters that gave ``node``, or a number of the list it is (``to: [0, 0, ${h}]``,
+        whose checks judge its numbers together); not one deeper (a step list's length is not a value's)."""
+        if (name := self.set_by.get(id(node))) is not None:
+            return [name]
+        items = node.value if node.kind == "seq" else ()
+        return sorted({n for c in items if c.kind not in ("map", "seq") and (n := self.set_by.get(id(c)))})
 
     # ---- parameters -----------------------------------------------------------------------
 
@@ -242,6 +241,9 @@ class _Checker:
                 self.err(target, f"{prefix}missing {noun} '{'.'.join(str(p) for p in loc)}'")
             else:
                 msg = e["msg"].removeprefix("Value error, ")
+                field = re.match(r"'(\w+)': ", msg) if not loc and target.kind == "map" else None
+                if field and field.group(1) in target.value:  # the model's check of one field: at its value
+                    target = target.value[field.group(1)]
                 where = f"'{path}': " if path else ""
                 got = "" if etype.startswith("value_error") or not walked else f" (got {shown(e['input'])})"
                 self.err(target, f"{prefix}{where}{msg}{got}")

@@ -313,7 +313,7 @@ def test_infinite_numbers_and_booleans_are_not_numbers():
 
 def test_fly_targets_below_the_standing_height_are_refused():
     errs = text_errors("mission: x\nsteps:\n  - transform: {to: air}\n  - fly: {to: [0, 0, 0.1]}\n")
-    assert [(e.line, e.col) for e in errs] == [(4, 10)]
+    assert [(e.line, e.col) for e in errs] == [(4, 15)]  # at the value of 'to', not at fly's arguments
     assert "below 0.35 m" in errs[0].message
 
 
@@ -550,6 +550,10 @@ def test_a_check_of_a_list_names_the_set_that_gave_a_value_inside_it():
     assert "below" in err.message and err.message.endswith("(the value of --set h)"), err.message
     (err,) = text_errors(text.replace("0.6", "-5"))
     assert "--set" not in err.message
+    # an error at a map, about its keys, is not the value's: fly without 'to', its speed from --set
+    (err,) = text_errors("mission: h\nparams: {v: 0.4}\nsteps:\n  - transform: {to: air}\n"
+                         "  - fly: {speed: '${v}'}\n", overrides={"v": "0.3"})
+    assert "missing argument 'to'" in err.message and "--set" not in err.message, err.message
 
 
 def test_a_boolean_for_a_number_is_one_error_at_the_value():
