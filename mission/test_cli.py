@@ -112,8 +112,9 @@ def cmd_test(args: argparse.Namespace) -> int:
     from rich.markup import escape
 
     from aerohumanoid.mission.console import RunConsole as Console
+    from aerohumanoid.mission.scenario_pool import InProcess, Workers, stopped_by
     from aerohumanoid.mission.scenarios import load_scenarios
-    from aerohumanoid.mission.signals import what_stopped
+    from aerohumanoid.mission.signals import held, what_stopped
 
     files, bad = [], False
     for file in args.files:
@@ -138,22 +139,33 @@ def cmd_test(args: argparse.Namespace) -> int:
     results = []
     wall0 = time.monotonic()
     stopped: str | None = None
+    runs = InProcess(todo, log_dir) if args.jobs <= 1 else Workers(todo, log_dir, args.jobs)
     try:
-        for sf, s, r in _run_all(todo, log_dir, args.jobs):
-            results.append(r)
-            mark = "[green]pass[/green]" if r.passed else "[red]FAIL[/red]"
-            console.print(f"{mark} {escape(sf.file)}::{s.name}  {r.outcome} after {r.robot_time:.1f} s "
-                          f"({r.wall_time:.1f} s wall)")
-            if not r.passed and args.verbose:
-                console.print(escape(r.output))
-            if (stopped := _stopped(r)) is not None:  # the signal aborted this one's run: no more
-                break
+        with runs:
+            for sf, s, r in runs:
+                results.append(r)
+                mark = "[green]pass[/green]" if r.passed else "[red]FAIL[/red]"
+                console.print(f"{mark} {escape(sf.file)}::{s.name}  {r.outcome} after {r.robot_time:.1f} s "
+                              f"({r.wall_time:.1f} s wall)")
+                if not r.passed and args.verbose:
+                    console.print(escape(r.output))
+                if (stopped := stopped_by(r)) is not None:  # the signal aborted this one's run: no more
+                    break
     except KeyboardInterrupt as e:  # between two runs, or while the workers ran them
         stopped = what_stopped(e)
+    with held():  # the table and the JUnit of what ran are written whole, whatever signal comes now
+        return _report(args, console, results, todo, stopped, time.monotonic() - wall0)
+
+
+def _report(args: argparse.Namespace, console: Any, results: list[Any], todo: list[Any], stopped: str | None,
+            wall: float) -> int:
+    from rich.markup import escape
+
+    from aerohumanoid.mission.console import RunConsole as Console
+
     if stopped is not None:
         console.print(f"[bold red]{escape(stopped)} after {len(results)} of {len(todo)} scenarios; the rest do "
                       "not run[/bold red]")
-    wall = time.monotonic() - wall0
     wide = console if console.is_terminal else Console(highlight=False, width=200, emoji=False)  # a log stays readable
     wide.print(results_table(results))
     failed = sum(not r.passed for r in results)
@@ -170,97 +182,6 @@ def cmd_test(args: argparse.Namespace) -> int:
             return 1
         console.print(f"junit: {escape(args.junit)}")
     return 1 if failed or stopped is not None else 0
-
-
-def _stopped(r: Any) -> str | None:
-    """What stopped a scenario's run (Ctrl-C, SIGTERM, SIGHUP: the runner's message on the aborted step)."""
-    for st in r.report.get("steps", []):
-        if (m := st.get("message", "")).startswith(("interrupted (Ctrl-C)", "stopped by SIG")):
-            return m
-    return None
-
-
-class _NotRun(Exception):
-    """A worker stopped by a signal runs no other scenario (the pool has queued it one already)."""
-
-
-_WORKER_STOPPED = False
-"""In a worker: a stop signal aborted one of its runs."""
-
-
-def _run_one(file: str, name: str, log_dir: Path | None) -> Any:
-    """Worker: load ``file`` and run its scenario ``name`` (the result without its per-tick rows)."""
-    from aerohumanoid.mission.scenarios import load_scenarios, run_scenario
-
-    global _WORKER_STOPPED
-    if _WORKER_STOPPED:
-        raise _NotRun(name)
-    sf = load_scenarios(file)
-    try:
-        r = run_scenario(sf, next(s for s in sf.scenarios if s.name == name), log_dir=log_dir, keep_rows=False)
-    except KeyboardInterrupt:  # a second signal, as its report was written: it was, and the parent is told
-        _WORKER_STOPPED = True
-        raise
-    _WORKER_STOPPED = _stopped(r) is not None
-    return r
-
-
-def _run_all(todo: list[tuple[Any, Any]], log_dir: Path | None, jobs: int) -> Any:
-    """(file, scenario, result) in file order, from ``jobs`` worker processes (1: in this process)."""
-    if jobs <= 1:
-        from aerohumanoid.mission.scenarios import run_scenario
-
-        for sf, s in todo:
-            yield sf, s, run_scenario(sf, s, log_dir=log_dir, keep_rows=False)
-        return
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-    from concurrent.futures.process import BrokenProcessPool
-
-    pool = ProcessPoolExecutor(jobs, mp_context=multiprocessing.get_context("spawn"))
-    try:  # stopped (or broken off): no other scenario starts
-        futures = [pool.submit(_run_one, sf.file, s.name, log_dir) for sf, s in todo]
-        for (sf, s), fut in zip(todo, futures, strict=True):
-            try:
-                r = fut.result()
-            except BrokenProcessPool as e:  # a worker died (killed, out of memory, a crash): the pool with it
-                r = _died(sf, s, e)
-            except KeyboardInterrupt as e:
-                if e.args:  # SIGTERM or SIGHUP, sent to this process alone: the running runs abort on it too
-                    for proc in _workers(pool):
-                        proc.terminate()
-                raise  # a terminal's Ctrl-C reached the workers' runs itself (one process group)
-            r.scenario = s
-            yield sf, s, r
-    finally:
-        workers = _workers(pool)
-        pool.shutdown(wait=False, cancel_futures=True)
-        # a worker's run takes a stop signal as an abort, not as its end: the pool, which ends a worker
-        # with one (a broken pool), could wait for it for ever; one still there after its grace is killed
-        deadline = time.monotonic() + WORKER_GRACE
-        for proc in workers:
-            proc.join(max(0.0, deadline - time.monotonic()))
-            if proc.is_alive():
-                proc.kill()
-        pool.shutdown(wait=True)
-
-
-def _died(sf: Any, s: Any, e: BaseException) -> Any:
-    """The result of a scenario a worker's death took with it: an error, with the others' results kept."""
-    from aerohumanoid.mission.scenarios import ScenarioResult
-
-    r = ScenarioResult(sf.file, sf.compiled.mission.name, s)
-    r.error = f"not run to its end: a worker process died, and the pool with it ({e})"
-    return r
-
-
-WORKER_GRACE = 10.0
-"""s a stopped ``mission test -j``'s workers have to end their runs (abort, fallback, report) and exit."""
-
-
-def _workers(pool: Any) -> list[Any]:
-    """The pool's live worker processes (``ProcessPoolExecutor`` keeps them in ``_processes``)."""
-    return [p for p in dict(getattr(pool, "_processes", None) or {}).values() if p.is_alive()]
 
 
 def _jobs(text: str) -> int:
