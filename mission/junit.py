@@ -40,6 +40,11 @@ def junit_xml(results: Sequence[Any]) -> ET.ElementTree:
 
 
 def write_junit(results: Sequence[Any], path: str | Path) -> None:
-    """Write :func:`junit_xml` of ``results`` to ``path`` (UTF-8, with the XML declaration)."""
-    Path(path).parent.mkdir(parents=True, exist_ok=True)
-    junit_xml(results).write(path, encoding="utf-8", xml_declaration=True)
+    """Write :func:`junit_xml` of ``results`` to ``path`` (UTF-8, with the XML declaration), whole or not
+    at all (:func:`~aerohumanoid.mission.report.write_whole`: CI never reads half a file); OSError if
+    it cannot be written."""
+    from aerohumanoid.mission.report import write_whole
+
+    text = "<?xml version='1.0' encoding='utf-8'?>\n" + ET.tostring(junit_xml(results).getroot(), encoding="unicode")
+    if (e := write_whole(Path(path), text + "\n")) is not None:
+        raise e

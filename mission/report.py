@@ -76,13 +76,20 @@ def describe_left(left: dict[str, Any]) -> str:
 
 
 def write_report(path: Path, report: dict[str, Any]) -> str | None:
-    """Write ``report`` to ``path`` atomically (temporary file, then rename); the error, or None."""
-    text = json.dumps(report, indent=2, default=_json_default) + "\n"
+    """Write ``report`` to ``path`` atomically (:func:`write_whole`); the error, or None."""
+    e = write_whole(path, json.dumps(report, indent=2, default=_json_default) + "\n")
+    return None if e is None else f"writing the report {path} failed: {e.strerror or e}"
+
+
+def write_whole(path: Path, text: str) -> OSError | None:
+    """Write ``text`` to ``path`` whole or not at all (a temporary file beside it, then a rename: a full
+    disk or a kill never leaves half a file where a reader looks); the error, or None. A device or
+    pipe is written directly, and so is a path that cannot be renamed onto (a bind mount)."""
     if path.exists() and not path.is_file():  # a device or pipe: never replace it by a file
         try:
             path.write_text(text, encoding="utf-8")
         except OSError as e:
-            return f"writing the report {path} failed: {e.strerror or e}"
+            return e
         return None
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
@@ -99,7 +106,7 @@ def write_report(path: Path, report: dict[str, Any]) -> str | None:
         try:
             path.write_text(text, encoding="utf-8")
         except OSError:
-            return f"writing the report {path} failed: {e.strerror or e}"
+            return e
     return None
 
 
