@@ -49,30 +49,27 @@ def _interrupted(signum: int, frame: object) -> None:
     raise _Interrupted
 
 
-def _take_stop_signals() -> dict[int, Any]:
-    """Each stop signal :func:`main` takes → its handler before: Ctrl-C always (a test run in a
-    script's background ignores it, and still wants it), SIGTERM and SIGHUP unless ignored (``nohup``)."""
-    from aerohumanoid.mission.signals import STOP_SIGNALS  # the standard library only
-
-    taken: dict[int, Any] = {}
-    try:
-        taken[signal.SIGINT] = signal.signal(signal.SIGINT, _interrupted)
-        for sig in (getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n)):
-            if signal.getsignal(sig) is not signal.SIG_IGN:
-                taken[sig] = signal.signal(sig, _interrupted)
-    except ValueError:  # not the main thread: signals are not ours to set
-        pass
-    return taken
-
-
 def _stopped_before(signum: int) -> int:
     """Say that a stop signal ended the command before the run started; its exit code, 128 + its number."""
-    what = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
+    from aerohumanoid.mission.takeover import before_run
+
     try:
-        print(f"mission: {what} before the run started; nothing ran", file=sys.stderr)
+        print(before_run(signum), file=sys.stderr)
     except (OSError, ValueError):  # a terminal gone with its hangup: the exit code still says it
         pass
     return 128 + signum
+
+
+def _give_back(previous: dict[int, Any], default: bool) -> None:
+    """Give each taken signal its handler before (``default``: its default action), with the signals
+    blocked meanwhile: one that comes is acted on by the handler given back, not by one on its way out."""
+    sigs = set(previous)
+    signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_DFL if default else handler)
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)
 
 
 def _check_interrupted() -> None:
@@ -85,7 +82,7 @@ def _check_interrupted() -> None:
 
 
 _STOP_TAKEN: dict[int, Any] = {}
-"""The stop signals :func:`main` took (:func:`_take_stop_signals`) → their handlers before."""
+"""The stop signals :func:`main` took (takeover.take) → their handlers before."""
 
 
 def _runner_takes_ctrl_c() -> None:
@@ -94,10 +91,8 @@ def _runner_takes_ctrl_c() -> None:
 
     _check_interrupted()
     try:
-        signal.signal(signal.SIGINT, signal.default_int_handler)
-        for sig in _STOP_TAKEN:  # SIGTERM and SIGHUP, as main took them
-            if sig != signal.SIGINT:
-                signal.signal(sig, raise_as_interrupt)
+        for sig in _STOP_TAKEN:  # those main took (an ignored one stays ignored)
+            signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else raise_as_interrupt)
     except ValueError:  # not the main thread: signals are not ours to set
         pass
 
@@ -228,12 +223,13 @@ def cmd_run(args: argparse.Namespace) -> int:
             _abandon(log_writer, observers)
             return 1 if backend is None else backend
         _check_interrupted()  # a Ctrl-C the interpreter lost: the run does not start
+        hold()  # a stop signal waits until the runner is inside its own handling of it (it releases it there)
     except BaseException:
+        release(quietly=True)  # one held already is this exception's, or its own after it
         _abandon(log_writer, observers)
         if backend is not None and not isinstance(backend, int):
             _close_quietly(backend)  # the robot's links are open by now: close them
         raise
-    hold()  # Ctrl-C waits until the runner is inside its own handling of it (it releases it there)
     log_writer.begin()  # the run starts: its log replaces an earlier one from here on
     runner: Any = None
     try:
@@ -508,11 +504,14 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
     return parser
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``mission`` console script; returns the exit code."""
+def main(argv: Sequence[str] | None = None, then_default: bool = False) -> int:
+    """Entry point of the ``mission`` console script; returns the exit code. ``then_default``: the stop
+    signals get their default actions at the end, not the handlers they had (the console script's)."""
+    from aerohumanoid.mission.takeover import take  # the standard library only
+
     global _SIGINT_SEEN, _STOP_TAKEN
     _SIGINT_SEEN = 0
-    _STOP_TAKEN = previous = _take_stop_signals()
+    _STOP_TAKEN = previous = take(_interrupted)
     hook = sys.unraisablehook
     try:
         from aerohumanoid.mission.signals import dropping  # the standard library only
@@ -523,13 +522,17 @@ def main(argv: Sequence[str] | None = None) -> int:
             _check_interrupted()  # the command ran to its end past a stop signal the interpreter lost
         return code
     except BaseException as e:
+        if isinstance(e, KeyboardInterrupt):  # a command's own, once it had run (its outputs are written)
+            from aerohumanoid.mission.signals import what_stopped
+
+            _err(what_stopped(e).removesuffix(" (Ctrl-C)"))
+            return 1
         if not isinstance(e, _Interrupted) and not (_SIGINT_SEEN and isinstance(e, Exception)):
             raise
         return _stopped_before(_SIGINT_SEEN or signal.SIGINT)
     finally:
         sys.unraisablehook = hook
-        for sig, handler in previous.items():
-            signal.signal(sig, handler)
+        _give_back(previous, then_default)
 
 
 def _main(argv: Sequence[str] | None) -> int:

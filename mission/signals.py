@@ -9,13 +9,21 @@ from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
-STOP_SIGNALS = ("SIGTERM", "SIGHUP")
+from aerohumanoid.mission import takeover
+
+STOP_SIGNALS = tuple(n for n in takeover.STOP_SIGNALS if n != "SIGINT")
 """Signals that stop a run like Ctrl-C."""
 
 _pending: list[int] = []
 
+received = 0
+"""How many stop signals this process's handlers here have taken (a worker asks whether one came during
+a run that ended before its first step, whose report then names none: mission/scenario_pool.py)."""
+
 
 def _remember(signum: int, frame: Any) -> None:
+    global received
+    received += 1
     _pending.append(signum)
 
 
@@ -36,6 +44,11 @@ def raise_as_interrupt(signum: int, frame: Any) -> None:
 def what_stopped(e: KeyboardInterrupt) -> str:
     """What a stop signal's KeyboardInterrupt says stopped the run: ``stopped by SIGTERM``, or Ctrl-C."""
     return f"stopped by {e.args[0]}" if e.args and str(e.args[0]).startswith("SIG") else "interrupted (Ctrl-C)"
+
+
+def stop_message(text: str) -> bool:
+    """Whether ``text`` is what :func:`what_stopped` says (a step a stop signal aborted, in a report)."""
+    return text.startswith(("interrupted (Ctrl-C)", "stopped by SIG"))
 
 
 def _raise_pending() -> None:
@@ -63,12 +76,15 @@ def hold() -> None:
                 _held[sig] = signal.default_int_handler if sig == signal.SIGINT else raise_as_interrupt
 
 
-def release() -> None:
+def release(quietly: bool = False) -> None:
     """Each held signal gets its handler back (Ctrl-C: KeyboardInterrupt); one that came while held is
-    raised here (idempotent). One whose handler is another's by now (the runner's) stays held."""
+    raised here (idempotent), or, ``quietly``, dropped (the run never started). One whose handler is
+    another's by now (the runner's) stays held."""
     if _main_thread():
         for sig in [s for s in _held if signal.getsignal(s) is _remember]:
             signal.signal(sig, _held.pop(sig))
+    if quietly:
+        _pending.clear()
     _raise_pending()
 
 
@@ -179,6 +195,8 @@ def stop_signals(gated: bool = False) -> Iterator[Gate]:
         return
 
     def stop(signum: int, frame: Any) -> None:
+        global received
+        received += 1
         _untaken.append(signum)
         if not _deferring and not GATE.shut:  # else resume() or check() raises it
             raise _interrupt(signum)

@@ -158,3 +158,26 @@ def test_sigterm_during_the_robots_pre_flight_closes_its_links_and_arms_nothing(
     assert capsys.readouterr().err.endswith("mission: stopped by SIGTERM before the run started; nothing ran\n")
     assert opened and opened[0] < 2.0  # cut short, not the heartbeat's whole wait
     assert not log.exists() and not rep.exists()
+
+
+def test_sigterm_as_the_command_returns_after_its_run_is_one_line_not_a_traceback(tmp_path, monkeypatch, capsys):
+    """Between a run's end and the command's (its handlers raise KeyboardInterrupt by then) a SIGTERM
+    escaped main as a traceback with exit 130."""
+    from aerohumanoid.mission import cli
+
+    command = cli._command
+
+    def then_stopped(*a: object) -> int:
+        code = command(*a)  # type: ignore[arg-type]
+        os.kill(os.getpid(), signal.SIGTERM)
+        time.sleep(1.0)
+        return code
+
+    monkeypatch.setattr(cli, "_command", then_stopped)
+    mission = tmp_path / "m.yaml"
+    mission.write_text("mission: w\nsteps:\n  - wait: {seconds: 0.2}\n")
+    rep = tmp_path / "r.json"
+    assert main(["run", str(mission), "--log", str(tmp_path / "l.csv"), "--report", str(rep), "--no-record"]) == 1
+    assert capsys.readouterr().err.endswith("mission: error: stopped by SIGTERM\n")
+    assert json.loads(rep.read_text())["outcome"] == "succeeded"
+    assert signal.getsignal(signal.SIGTERM) is signal.SIG_DFL
