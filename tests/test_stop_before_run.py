@@ -142,11 +142,13 @@ def test_sigterm_during_the_robots_pre_flight_closes_its_links_and_arms_nothing(
     opened: list[object] = []
 
     def connect(*a: object, **k: object) -> object:
-        threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGTERM)).start()
+        timer = threading.Timer(0.3, os.kill, (os.getpid(), signal.SIGTERM))
+        timer.start()
         t0 = time.monotonic()
         try:
             return real(*a, **k)
         finally:
+            timer.cancel()  # connect failed first: no SIGTERM after main has returned (it would kill pytest)
             opened.append(time.monotonic() - t0)
 
     monkeypatch.setattr(preflight, "connect", connect)
