@@ -153,6 +153,17 @@ def test_gust_pushes_the_hovering_robot(flat):
     assert flat.faults.summary()[0]["evidence"]["impulse"] == pytest.approx([2.0, 0.0, 0.0], abs=0.03)
 
 
+def test_gust_pushes_a_standing_robot_with_its_rotors_off(flat):
+    """The rotors-off shortcut of a tick skipped the faults' forces: a gust on a standing, walking or
+    driving robot did nothing, and a scenario that relied on it passed for nothing."""
+    _steps(flat, 50)
+    x0 = flat.truth()["position"][0]
+    flat.faults.install([{"kind": "gust", "force": [30.0, 0.0, 0.0], "at": flat.time, "duration": 0.3}])
+    _steps(flat, 40)
+    assert flat.faults.summary()[0]["evidence"]["impulse"] == pytest.approx([9.0, 0.0, 0.0], abs=0.1)
+    assert abs(flat.truth()["position"][0] - x0) > 0.01  # it moved (or fell): pushed, not stood through
+
+
 def _view(robot):
     """A stereo pair of the marker from 1.2 m in front of it (a fixed camera, not the robot's head)."""
     (body, _), = world_markers(robot.client).items()

@@ -486,7 +486,9 @@ class SimRobot:
             z = self.rng.standard_normal(n).tolist()
         for k in range(substeps):
             thrust = rotors.command(thrust_cmd, sub_dt, z[3 * k:3 * k + 3] if n else None)
-            if thrust[0] <= 1e-6 and thrust[1] <= 1e-6 and thrust[2] <= 1e-6:  # rotors off: nothing to apply
+            if thrust[0] <= 1e-6 and thrust[1] <= 1e-6 and thrust[2] <= 1e-6:  # rotors off: nothing of theirs
+                if faults is not None:  # a gust pushes a standing or driving robot too
+                    faults.before_physics(sub_dt)
                 p.stepSimulation(physicsClientId=cl)
                 continue
             reaction = rotors.reaction_torques()
