@@ -125,11 +125,19 @@ class _Strict(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
+LINK = re.compile(r"(?:udpout|udpin|udp|udpbcast|tcp|tcpin):[^:\s]*:[^:\s]+|/dev/\S+|COM\d+")
+"""What a flight unit's ``link`` may be: a network address or a serial device, nothing else pymavlink
+would open (a program to run, a log to replay, a file)."""
+
+
 class FlightUnitLink(_Strict):
     """The M5Stack flight unit's MAVLink 2 link."""
 
     link: Annotated[str, _within(lambda v: bool(v.strip()), "empty: a pymavlink address is needed (a serial device, "
-                                 "udpout:HOST:PORT or udpin:HOST:PORT)")] = Field(
+                                 "udpout:HOST:PORT or udpin:HOST:PORT)"), _within(
+        lambda v: not v.strip() or bool(LINK.fullmatch(v)), "{v!r} is not a flight unit's address: a serial device "
+        "(/dev/ttyUSB0, COM3), udpout:HOST:PORT, udpin:HOST:PORT, udp:, udpbcast:, tcp: or tcpin:HOST:PORT "
+        "(pymavlink would take another text for a program to run or a log file to read)")] = Field(
         description="pymavlink address: udpout:HOST:PORT, udpin:HOST:PORT or a serial device")
     baud: Int = Field(921600, gt=0, description="serial only")
     system_id: Int = Field(1, ge=1, le=255, description="the flight unit's MAVLink system id")

@@ -191,6 +191,13 @@ CASES = [
     # 8: a link that names something; a battery limit the unit's 32-bit float holds and that checks something
     ('link: "udpout:127.0.0.1:14550"', 'link: ""', "link", "flight_unit.link: empty"),
     ('link: "udpout:127.0.0.1:14550"', 'link: "  "', "link", "flight_unit.link: empty"),
+    # pymavlink runs a program for a path with /bin/ in it, and replays a log for csv: or a file's path
+    ('link: "udpout:127.0.0.1:14550"', 'link: "/usr/bin/true"', "link",
+     "flight_unit.link: '/usr/bin/true' is not a flight unit's address"),
+    ('link: "udpout:127.0.0.1:14550"', 'link: "csv:flight.csv"', "link",
+     "flight_unit.link: 'csv:flight.csv' is not a flight unit's address"),
+    ('link: "udpout:127.0.0.1:14550"', 'link: "udpout:127.0.0.1"', "link",
+     "flight_unit.link: 'udpout:127.0.0.1' is not a flight unit's address"),
     ("mocap:\n", "safety:\n  battery_min: 1.0e-50\nmocap:\n", "battery_min",
      "safety.battery_min: 1e-50 V is under 1 V"),
     ("mocap:\n", "safety:\n  battery_min: 0\nmocap:\n", "battery_min", "safety.battery_min: 0 V is under 1 V"),
