@@ -30,8 +30,15 @@ def _positive(text: str) -> float:
     return value
 
 
-_count = whole_number(1)
-"""--runs, --workers: a whole number of at least 1."""
+MAX_RUNS = 1_000_000
+"""--runs at most: each run is a row of the run table built before the first starts (99 999 999 999
+took memory at 1.4 GB/s and never started one); a million runs of a 10 s mission are months of CPU."""
+
+MAX_WORKERS = 1024
+"""--workers at most: each is a process with its own PyBullet world."""
+
+_runs = whole_number(1, MAX_RUNS)
+_workers = whole_number(1, MAX_WORKERS)
 
 
 def register(sub: argparse._SubParsersAction) -> None:
@@ -43,12 +50,13 @@ def register(sub: argparse._SubParsersAction) -> None:
                        "runs, summary.json, plots and the log and report of every failed run into DIR. "
                        "Rerunning the same command resumes. See docs/sweeps.md.")
     p.add_argument("file", metavar="FILE")
-    p.add_argument("--runs", type=_count, required=True, metavar="N", help="number of runs")
+    p.add_argument("--runs", type=_runs, required=True, metavar="N", help=f"number of runs (at most {MAX_RUNS:,})")
     p.add_argument("--vary", action="append", default=[], metavar="KEY=DIST",
                    help="mission path and distribution: uniform(a, b), normal(m, s), choice([...]), a constant, "
                         "or a list of these per vector component (repeatable)")
     p.add_argument("--seed", type=seed, default=0, help="seed of the whole sweep (default 0)")
-    p.add_argument("--workers", type=_count, metavar="K", help="local worker processes (default: one per core)")
+    p.add_argument("--workers", type=_workers, metavar="K",
+                   help=f"local worker processes (default: one per core; at most {MAX_WORKERS})")
     p.add_argument("--ray", metavar="ADDRESS", help="run on Ray: auto, HOST:PORT of a head, ray://HOST:10001")
     p.add_argument("--ray-no-pip", action="store_true",
                    help="ship only the project's code to Ray workers, not its dependencies (nodes have them)")
