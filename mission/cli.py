@@ -270,7 +270,8 @@ def _run_outputs(args: argparse.Namespace, name: str, stamp: str) -> dict[str, s
         _err("--record and --no-record: give one")
         return None
     if log and not getattr(args, "no_record", False):  # the MCAP record (docs/recording.md)
-        outputs["--record"] = record if record is not None else str(Path(log).with_suffix(".mcap"))
+        if record is not None or Path(log).name:  # '/' or '.' has no name to give a record: --log says why
+            outputs["--record"] = record if record is not None else str(Path(log).with_suffix(".mcap"))
     inputs: dict[str, str | Path] = {"the mission file": args.file}
     if getattr(args, "robot", None):
         inputs["the robot file"] = args.robot

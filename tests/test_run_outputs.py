@@ -231,3 +231,11 @@ def test_a_terminal_closed_under_a_spinner_silences_the_console(tmp_path):
         status.stop()  # would raise OSError: [Errno 5]
         assert console.quiet
         console.print("after")  # and a silenced console says nothing more, without raising
+
+
+@pytest.mark.parametrize("log", ["/", "."])
+def test_a_log_path_with_no_name_is_refused_not_an_internal_error(tmp_path, mission, capsys, log):
+    """The default record is the log's name with .mcap: '/' and '.' have none (ValueError, internal error)."""
+    assert main(["run", mission, "--log", log, "--report", str(tmp_path / "r.json")]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(f"mission: error: cannot write --log {log}: ") and "internal" not in err, err
