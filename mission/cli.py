@@ -60,18 +60,6 @@ def _stopped_before(signum: int) -> int:
     return 128 + signum
 
 
-def _give_back(previous: dict[int, Any], default: bool) -> None:
-    """Give each taken signal its handler before (``default``: its default action), with the signals
-    blocked meanwhile: one that comes is acted on by the handler given back, not by one on its way out."""
-    sigs = set(previous)
-    signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    try:
-        for sig, handler in previous.items():
-            signal.signal(sig, signal.SIG_DFL if default else handler)
-    finally:
-        signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)
-
-
 def _check_interrupted() -> None:
     """Raise a Ctrl-C the interpreter lost: a signal handler runs between any two bytecodes, also inside
     a weakref callback or ``__del__`` (the import system's module locks have one), where the _Interrupted
@@ -508,11 +496,12 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
 def main(argv: Sequence[str] | None = None, then_default: bool = False) -> int:
     """Entry point of the ``mission`` console script; returns the exit code. ``then_default``: the stop
     signals get their default actions at the end, not the handlers they had (the console script's)."""
-    from aerohumanoid.mission.takeover import take  # the standard library only
+    from aerohumanoid.mission.takeover import give_back, open_closed_stdio, take  # the standard library only
 
     global _SIGINT_SEEN, _STOP_TAKEN
     _SIGINT_SEEN = 0
     _STOP_TAKEN = previous = take(_interrupted)
+    open_closed_stdio()
     hook = sys.unraisablehook
     try:
         from aerohumanoid.mission.signals import dropping  # the standard library only
@@ -533,7 +522,7 @@ def main(argv: Sequence[str] | None = None, then_default: bool = False) -> int:
         return _stopped_before(_SIGINT_SEEN or signal.SIGINT)
     finally:
         sys.unraisablehook = hook
-        _give_back(previous, then_default)
+        give_back(previous, then_default)
 
 
 def _main(argv: Sequence[str] | None) -> int:

@@ -1,9 +1,10 @@
-"""Taking the stop signals over, for the console script before anything else loads
-(mission/entry.py) and for the command (mission/cli.py). The standard library's ``signal`` and
-``sys`` only: it is imported first."""
+"""Taking the stop signals and the standard streams over, for the console script before anything
+else loads (mission/entry.py) and for the command (mission/cli.py). The standard library's ``os``,
+``signal`` and ``sys`` only: it is imported first."""
 
 from __future__ import annotations
 
+import os
 import signal
 import sys
 
@@ -32,3 +33,33 @@ def take(handler: object) -> dict[int, object]:
     except ValueError:  # not the main thread: not the console script
         pass
     return taken
+
+
+def open_closed_stdio() -> None:
+    """A standard stream the command was started without (``mission run m.yaml >&-``) is the null device:
+    Python had made it None (an internal error at the first print), and the descriptor, free, would
+    have gone to the next file opened (the log), where a child process's output would then land."""
+    for fd, name in ((0, "stdin"), (1, "stdout"), (2, "stderr")):
+        try:
+            os.fstat(fd)
+            continue
+        except OSError:
+            pass
+        null = os.open(os.devnull, os.O_RDWR)
+        if null != fd:
+            os.dup2(null, fd)
+            os.close(null)
+        if getattr(sys, name) is None:
+            setattr(sys, name, open(fd, "r" if fd == 0 else "w", closefd=False))  # noqa: SIM115 - for the process
+
+
+def give_back(previous: dict[int, object], default: bool) -> None:
+    """Give each taken signal its handler before (``default``: its default action), with the signals
+    blocked meanwhile: one that comes is acted on by the handler given back, not by one on its way out."""
+    sigs = set(previous)
+    signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
+    try:
+        for sig, handler in previous.items():
+            signal.signal(sig, signal.SIG_DFL if default else handler)  # type: ignore[arg-type]
+    finally:
+        signal.pthread_sigmask(signal.SIG_UNBLOCK, sigs)

@@ -239,3 +239,21 @@ def test_a_log_path_with_no_name_is_refused_not_an_internal_error(tmp_path, miss
     assert main(["run", mission, "--log", log, "--report", str(tmp_path / "r.json")]) == 2
     err = capsys.readouterr().err
     assert err.startswith(f"mission: error: cannot write --log {log}: ") and "internal" not in err, err
+
+
+def test_a_run_started_without_a_standard_output_runs_and_its_log_is_its_own(tmp_path, mission):
+    """``mission run m.yaml >&-``: Python made sys.stdout None (an internal error at the first print),
+    and the free descriptor 1 would have been the next file opened, the log, where PyBullet's and the
+    record process's output would have landed."""
+    import os
+    import subprocess
+    import sys
+
+    log, rep = tmp_path / "l.csv", tmp_path / "r.json"
+    for argv in (["behaviors"], ["run", mission, "--log", str(log), "--report", str(rep)]):
+        r = subprocess.run([sys.executable, "-m", "aerohumanoid.mission.entry", *argv], stderr=subprocess.PIPE,
+                           text=True, preexec_fn=lambda: os.close(1), timeout=120)
+        assert r.returncode == 0 and "internal error" not in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert json.loads(rep.read_text())["outcome"] == "succeeded"
+    header, *rows = log.read_text().splitlines()
+    assert rows and all(row.count(",") == header.count(",") for row in rows) and "pybullet" not in log.read_text()
