@@ -149,6 +149,10 @@ def run(args: argparse.Namespace) -> int:
         return _fail("--flat-tol must be in (0, 1)")
     if not args.wheel_tol > 0.0:
         return _fail("--wheel-tol must be positive")
+    if args.plot:  # the file savefig writes: a name without a suffix gets .png
+        from aerohumanoid.mission.plot import figure_path
+
+        args.plot = str(figure_path(args.plot))
     if args.plot is not None and (refused := check_outputs(robot_file_inputs(path), {"--plot": args.plot})):
         return _fail(refused)
     design = optimal_orientation(problem, THETA_RANGE, args.points, args.flat_tol)

@@ -80,7 +80,14 @@ def _lines(f: IO[str], p: Path) -> Iterator[str]:
 
 def default_output(log: str | Path, out: str | Path | None) -> Path:
     """Where ``mission plot`` writes: ``out``, or the log's path with ``.png``."""
-    return Path(out) if out else Path(log).with_suffix(".png")
+    return figure_path(out) if out else Path(log).with_suffix(".png")
+
+
+def figure_path(out: str | Path) -> Path:
+    """The file matplotlib's ``savefig`` writes for ``out``: a name without a suffix gets ``.png`` (its
+    default format), so that the name checked against the inputs and said is the one written."""
+    p = Path(out)
+    return p if p.suffix else p.with_name(p.name + ".png")
 
 
 def plot_log(path: str | Path, out: str | Path | None = None) -> Path:

@@ -444,6 +444,9 @@ def test_plot_and_graph_outputs_never_overwrite_their_input(tmp_path, capsys, st
     assert main(["run", write(tmp_path, WAIT), "--log", str(log), "--report", str(tmp_path / "r.json")]) == 0
     text = log.read_text()
     assert main(["plot", str(log), "-o", str(log)]) == 2
+    trick = log.rename(tmp_path / "l.png")  # -o l: matplotlib writes l.png, the log
+    assert main(["plot", str(trick), "-o", str(tmp_path / "l")]) == 2 and trick.read_text() == text
+    trick.rename(log)
     assert main(["plot", "/dev/zero"]) == 2
     assert "not a regular file" in capsys.readouterr().err
     assert log.read_text() == text
