@@ -46,3 +46,11 @@ def real_number(lo: float, hi: float | None, rule: str) -> Callable[[str], float
 
 seed = whole_number(0, SEED_MAX, rule="must be between 0 and 2**32 - 1")
 """``--seed`` of every command that takes one."""
+
+
+def path_text(text: str) -> str:
+    """A path option's value: refused when empty (``-o=``), which had meant the current folder (a sweep
+    writing its table over a results.csv there) or nothing at all (``--junit=`` ignored)."""
+    if not text.strip():
+        raise argparse.ArgumentTypeError("the path is empty")
+    return text

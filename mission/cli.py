@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from aerohumanoid.mission.argtypes import seed
+from aerohumanoid.mission.argtypes import path_text, seed
 
 if TYPE_CHECKING:
     from aerohumanoid.mission.compiler import CompiledMission
@@ -477,7 +477,7 @@ def build_parser(command: str | None = None, *, only: bool = False) -> argparse.
 
     p = sub.add_parser("plot", help="paper-style plots of a run's log")
     p.add_argument("log", metavar="LOG")
-    p.add_argument("-o", "--output", metavar="PNG", help="image to write (default: beside the log)")
+    p.add_argument("-o", "--output", type=path_text, metavar="PNG", help="image to write (default: beside the log)")
     p.set_defaults(func=cmd_plot)
 
     wanted = {module for name, module, _ in EXTERNAL if full(name)}

@@ -11,7 +11,7 @@ import os
 import sys
 from typing import Any
 
-from aerohumanoid.mission.argtypes import whole_number
+from aerohumanoid.mission.argtypes import path_text, whole_number
 from aerohumanoid.mission.errors import MissionInvalid
 from aerohumanoid.mission.sweep_dist import SweepUsageError, parse_varies
 
@@ -63,7 +63,8 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--run-timeout", type=_positive, metavar="S",
                    help="s of wall time after which a run counts as hung (default: from the mission's timeouts)")
     p.add_argument("--keep-logs", action="store_true", help="keep the log and report of every run, not only failed")
-    p.add_argument("-o", "--output", required=True, metavar="DIR", help="output folder (resumed if it exists)")
+    p.add_argument("-o", "--output", type=path_text, required=True, metavar="DIR",
+                   help="output folder (resumed if it exists)")
     p.set_defaults(func=cmd_sweep, takes_ctrl_c=True)  # keeps the finished runs and says how to resume
 
 

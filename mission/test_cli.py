@@ -13,6 +13,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
+from aerohumanoid.mission.argtypes import path_text
 from aerohumanoid.mission.errors import MissionInvalid
 
 
@@ -198,9 +199,9 @@ def register(sub: argparse._SubParsersAction) -> None:
     """Add the ``test`` subcommand to the ``mission`` parser."""
     p = sub.add_parser("test", help="run missions' fault scenarios (FILE.test.yaml) in PyBullet")
     p.add_argument("files", nargs="+", metavar="FILE", help="scenario files (missions/<name>.test.yaml)")
-    p.add_argument("--junit", metavar="PATH", help="write the results as JUnit XML")
+    p.add_argument("--junit", type=path_text, metavar="PATH", help="write the results as JUnit XML")
     p.add_argument("-k", metavar="TEXT", help="run only the scenarios whose name contains TEXT")
-    p.add_argument("--out", metavar="DIR", help="write each scenario's log CSV and report JSON here")
+    p.add_argument("--out", type=path_text, metavar="DIR", help="write each scenario's log CSV and report JSON here")
     p.add_argument("-j", "--jobs", type=_jobs, default=1, metavar="N",
                    help="run N scenarios at a time, each in its own process (default 1)")
     p.add_argument("-v", "--verbose", action="store_true", help="print a failed scenario's run")

@@ -257,3 +257,13 @@ def test_a_run_started_without_a_standard_output_runs_and_its_log_is_its_own(tmp
     assert json.loads(rep.read_text())["outcome"] == "succeeded"
     header, *rows = log.read_text().splitlines()
     assert rows and all(row.count(",") == header.count(",") for row in rows) and "pybullet" not in log.read_text()
+
+
+@pytest.mark.parametrize("argv", [["sweep", "{m}", "--runs", "1", "-o="], ["test", "x.test.yaml", "--junit="],
+                                  ["test", "x.test.yaml", "--out="], ["plot", "x.csv", "-o="]])
+def test_an_empty_path_option_is_refused(tmp_path, mission, capsys, monkeypatch, argv):
+    """``-o=`` had meant the current folder (a sweep's results.csv over one there) or nothing (--junit=)."""
+    monkeypatch.chdir(tmp_path)
+    assert main([a.format(m=mission) for a in argv]) == 2
+    assert "the path is empty" in capsys.readouterr().err
+    assert not (tmp_path / "results.csv").exists()
