@@ -37,6 +37,9 @@ DEFAULT_STEP_BUDGET = 300.0
 """s of robot time counted for a step without a timeout, when working out the default run timeout."""
 RUNS_FILE = "runs.jsonl"
 CONFIG_FILE = "sweep.json"
+WRITTEN = (RUNS_FILE, CONFIG_FILE, "results.csv", "results.parquet", "summary.json", "outcomes.png", "metrics.png",
+           "varied.png")
+"""Every file a sweep writes in its folder (mission/sweep_report.py writes the table, summary and plots)."""
 FAILED_DIR = "failed"
 
 
@@ -216,6 +219,10 @@ class Sweep:
         said in :attr:`notes`: its run counts as not done."""
         if self.out.exists() and not self.out.is_dir():
             raise SweepUsageError(f"-o {self.out}: it is a file, not a folder")
+        for name in WRITTEN:  # a FIFO there hung the sweep; a folder failed it after all its runs
+            if (p := self.out / name).exists() and not p.is_file():
+                raise SweepUsageError(f"-o {self.out}: {name} there is not a regular file (a folder, a pipe or a "
+                                      "device), and the sweep writes it")
         self.out.mkdir(parents=True, exist_ok=True)
         config = self.out / CONFIG_FILE
         runs = self.out / RUNS_FILE

@@ -461,3 +461,20 @@ def test_a_sweep_of_many_runs_makes_each_task_only_when_it_is_sent(tmp_path, mon
     with pytest.raises(KeyboardInterrupt):
         s.run(workers=1)
     assert len(made) <= 3 and [r["run"] for r in read_rows(s.out)] == [0]
+
+
+@pytest.mark.parametrize("name", ["runs.jsonl", "results.csv"])
+def test_a_file_the_sweep_writes_that_is_not_a_regular_file_is_refused_before_any_run(tmp_path, capsys, name):
+    """A FIFO as runs.jsonl hung the sweep; a folder as results.csv failed it after all its runs."""
+    import os
+
+    out = tmp_path / "out"
+    out.mkdir()
+    if name.endswith(".jsonl"):
+        os.mkfifo(out / name)
+    else:
+        (out / name).mkdir()
+    mission = tmp_path / "w.yaml"
+    mission.write_text("mission: w\nsteps:\n  - wait: {seconds: 0.1}\n")
+    assert main(["sweep", str(mission), "--runs", "1", "--workers", "1", "-o", str(out)]) == 2
+    assert f"{name} there is not a regular file" in capsys.readouterr().err
