@@ -6,6 +6,7 @@ Unknown keys are errors, so a typo in a mission's ``robot:`` override is reporte
 
 from __future__ import annotations
 
+import math
 from pathlib import Path
 from typing import Any, TypeVar
 
@@ -42,17 +43,22 @@ class FrozenModel(BaseModel):
         return self.model_validate(deep_merge(self.model_dump(), overrides))
 
 
+MASS_MAX = 100.0
+"""kg, the most any of the robot's masses may be: a small humanoid's, not a mistaken unit (1e17 kg
+passed the checks and failed building the world, its inertia out of float range)."""
+
+
 class FlightUnitParams(FrozenModel):
     """The flight unit: its rotor layout (CoG frame, paper eq. 2) and its actuators' limits, the one
     source of both for the allocation, the flight controller and the orientation design."""
 
-    mass: float = Field(gt=0)
+    mass: float = Field(gt=0, le=MASS_MAX)
     size: tuple[float, float, float]
     l: float = Field(gt=0, description="m, lateral offset of rotors 1, 2")
     d_f: float = Field(gt=0, description="m, front rotors ahead of the CoG")
     d_r: float = Field(gt=0, description="m, rear rotor behind the CoG")
     h: float = Field(description="m, rotor plane above the CoG")
-    rotor_mass: float = Field(ge=0)
+    rotor_mass: float = Field(ge=0, le=MASS_MAX)
     thrust_min: float = Field(ge=0, description="N, least thrust of a rotor")
     thrust_max: float = Field(gt=0, allow_inf_nan=False, description="N, greatest thrust of a rotor")
     thrust_time_constant: float = Field(ge=0)
@@ -69,8 +75,9 @@ class FlightUnitParams(FrozenModel):
     def _ordered_limits(self) -> FlightUnitParams:
         if not self.thrust_min <= self.thrust_max:
             raise ValueError(f"need 0 <= thrust_min <= thrust_max, got {self.thrust_min}, {self.thrust_max}")
-        if not self.alpha_min <= self.alpha_max:
-            raise ValueError(f"need alpha_min <= alpha_max, got {self.alpha_min}, {self.alpha_max}")
+        if not -math.pi <= self.alpha_min < 0.0 < self.alpha_max <= math.pi:  # what the allocation needs
+            raise ValueError(f"need -π <= alpha_min < 0 < alpha_max <= π (rad), got {self.alpha_min:g}, "
+                             f"{self.alpha_max:g}")
         return self
 
     def rotor_positions(self) -> np.ndarray:
@@ -81,7 +88,7 @@ class FlightUnitParams(FrozenModel):
 
 
 class HumanoidParams(FrozenModel):
-    mass: float = Field(gt=0)
+    mass: float = Field(gt=0, le=MASS_MAX)
     size: tuple[float, float, float]
     leg_joint_torque: float = Field(gt=0)
     arm_joint_torque: float = Field(gt=0)
@@ -134,7 +141,7 @@ class RobotParams(FrozenModel):
     clutch: ClutchParams
     control: ControlParams
     sensing: SensingParams
-    payload_mass: float = Field(ge=0, default=0.0)
+    payload_mass: float = Field(ge=0, le=MASS_MAX, default=0.0)
 
     @property
     def mass(self) -> float:

@@ -361,7 +361,7 @@ def test_limits_are_validated() -> None:
     """The flight unit's limits are checked where they are defined (control/params.py)."""
     with pytest.raises(ValueError, match="thrust_min <= thrust_max"):
         limits(5.0, 1.0, -1.0, 1.0)
-    with pytest.raises(ValueError, match="alpha_min <= alpha_max"):
+    with pytest.raises(ValueError, match="alpha_min < 0 < alpha_max"):
         limits(0.0, 1.0, 1.0, -1.0)
     with pytest.raises(ValueError, match="finite"):
         limits(0.0, math.inf, -1.0, 1.0)
@@ -450,4 +450,4 @@ def test_cli_a_robot_file_of_a_few_keys_keeps_the_rest_of_the_packaged_one(tmp_p
 def test_cli_rejects_bad_alpha_limits(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     path = write_robot(tmp_path, alpha_min=1.0, alpha_max=-1.0)
     assert run_cli(["--robot", str(path)]) == 2
-    assert "alpha_min <= alpha_max" in capsys.readouterr().err
+    assert "alpha_min < 0 < alpha_max" in capsys.readouterr().err

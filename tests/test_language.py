@@ -572,3 +572,11 @@ def test_a_parameter_the_loader_refused_is_reported_once_not_again_where_it_is_u
     that is right (``'height': Input should be a valid number (got None)``)."""
     errs = text_errors(f"mission: m\nparams: {{h: {value}}}\nsteps:\n  - transform: {{to: air}}\n  - {step}\n")
     assert [(e.line, e.message) for e in errs] == [(2, said)], errs
+
+
+def test_robot_overrides_the_world_cannot_build_are_refused_at_validate():
+    """A flight unit of 1e17 kg and a servo range [0, 0] passed validate, then failed the run's world."""
+    for over, said in (("{flight_unit: {mass: 1e17}}", "less than or equal to 100"),
+                       ("{flight_unit: {alpha_min: 0, alpha_max: 0}}", "alpha_min < 0 < alpha_max")):
+        (err,) = text_errors(f"mission: m\nrobot: {over}\nsteps:\n  - wait: {{seconds: 0.1}}\n")
+        assert err.line == 2 and said in err.message, err.message
