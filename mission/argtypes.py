@@ -54,3 +54,17 @@ def path_text(text: str) -> str:
     if not text.strip():
         raise argparse.ArgumentTypeError("the path is empty")
     return text
+
+
+def parse_args(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespace:
+    """``parser.parse_args``, but an optional positional after an option is taken: argparse fills one
+    (``nargs="?"``) with nothing when an option follows the positionals before it, so that ``mission ctl
+    status --json hover`` left 'hover' unrecognised. A command names such a positional with
+    ``set_defaults(late_positional=NAME)``."""
+    args, extra = parser.parse_known_args(argv)
+    late = getattr(args, "late_positional", None)
+    if extra and late and getattr(args, late, None) is None and len(extra) == 1 and not extra[0].startswith("-"):
+        setattr(args, late, extra.pop())
+    if extra:
+        parser.error(f"unrecognized arguments: {' '.join(extra)}")
+    return args

@@ -23,7 +23,7 @@ from collections.abc import Sequence
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from aerohumanoid.mission.argtypes import path_text, seed
+from aerohumanoid.mission.argtypes import parse_args, path_text, seed
 
 if TYPE_CHECKING:
     from aerohumanoid.mission.compiler import CompiledMission
@@ -170,6 +170,9 @@ def cmd_run(args: argparse.Namespace) -> int:
         return code
     if args.file is None:
         _err("run needs a mission FILE (or --replay REPORT)")
+        return 2
+    if args.gui and sys.platform.startswith("linux") and not os.environ.get("DISPLAY"):  # PyBullet exits at once
+        _err("--gui needs a display, and DISPLAY is not set (run without --gui: headless)")
         return 2
     args.seed = 0 if args.seed is None else args.seed
     overrides = _parse_sets(args.set or [])
@@ -539,20 +542,6 @@ def _main(argv: Sequence[str] | None) -> int:
             return 1 if why else 0
 
 
-def _parse(parser: argparse.ArgumentParser, argv: list[str]) -> argparse.Namespace:
-    """``parser.parse_args``, but an optional positional after an option is taken: argparse fills one
-    (``nargs="?"``) with nothing when an option follows the positionals before it, so that ``mission ctl
-    status --json hover`` left 'hover' unrecognised. A command names such a positional with
-    ``set_defaults(late_positional=NAME)``."""
-    args, extra = parser.parse_known_args(argv)
-    late = getattr(args, "late_positional", None)
-    if extra and late and getattr(args, late, None) is None and len(extra) == 1 and not extra[0].startswith("-"):
-        setattr(args, late, extra.pop())
-    if extra:
-        parser.error(f"unrecognized arguments: {' '.join(extra)}")
-    return args
-
-
 def _command(argv: Sequence[str] | None, out: StandardOutput) -> int:
     from aerohumanoid.mission.errors import MissionError
 
@@ -561,10 +550,10 @@ def _command(argv: Sequence[str] | None, out: StandardOutput) -> int:
     try:
         if bad := next((a for a in argv if a.startswith("--") and a.partition("=")[2] == "--"), None):
             parser.error(f"argument {bad[:-3]}: expected one argument")  # argparse passes it on as []
-        args = _parse(parser, argv)
+        args = parse_args(parser, argv)
         if getattr(args, "listed_only", False):  # argv named it otherwise than command_of saw: define all
             parser = build_parser()
-            args = _parse(parser, argv)
+            args = parse_args(parser, argv)
     except SystemExit as e:  # argparse printed its message (--help: on standard output, whose errors it drops)
         sys.stdout.flush()
         if out.error is not None:

@@ -267,3 +267,12 @@ def test_an_empty_path_option_is_refused(tmp_path, mission, capsys, monkeypatch,
     assert main([a.format(m=mission) for a in argv]) == 2
     assert "the path is empty" in capsys.readouterr().err
     assert not (tmp_path / "results.csv").exists()
+
+
+def test_gui_without_a_display_is_refused_before_anything_is_written(tmp_path, mission, capsys, monkeypatch):
+    """PyBullet's GUI without a display ended the process from inside PyBullet (exit 1, no line of ours),
+    leaving an empty log."""
+    monkeypatch.delenv("DISPLAY", raising=False)
+    log = tmp_path / "g.csv"
+    assert main(["run", mission, "--gui", "--log", str(log), "--report", str(tmp_path / "g.json")]) == 2
+    assert "--gui needs a display" in capsys.readouterr().err and not log.exists()
