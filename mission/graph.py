@@ -138,13 +138,18 @@ def write_graph(compiled: CompiledMission, path: str | Path | None) -> str | Non
         if dot is None:
             raise GraphError(f"writing {suffix} needs Graphviz's 'dot' on PATH (not found); "
                              "write .dot or .mmd instead, or install Graphviz")
+        # dot's output, to the path when it has succeeded: a failing dot truncated an earlier figure
         try:
-            proc = subprocess.run([dot, f"-T{suffix[1:]}", "-o", str(p)], input=to_dot(compiled),
-                                  text=True, capture_output=True, timeout=60)
+            proc = subprocess.run([dot, f"-T{suffix[1:]}"], input=to_dot(compiled).encode(), capture_output=True,
+                                  timeout=60)
         except (OSError, subprocess.TimeoutExpired) as e:
             raise GraphError(f"running dot failed: {e}") from None
         if proc.returncode != 0:
-            raise GraphError(f"dot failed: {proc.stderr.strip()}")
+            raise GraphError(f"dot failed: {proc.stderr.decode(errors='replace').strip()}")
+        from aerohumanoid.mission.report import write_whole
+
+        if (e := write_whole(p, proc.stdout)) is not None:
+            raise GraphError(f"cannot write {p}: {e.strerror or e}")
         return None
     else:
         raise GraphError(f"unknown diagram format '{suffix or p.name}' (use .mmd, .dot, .svg or .png)")

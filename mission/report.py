@@ -81,21 +81,22 @@ def write_report(path: Path, report: dict[str, Any]) -> str | None:
     return None if e is None else f"writing the report {path} failed: {e.strerror or e}"
 
 
-def write_whole(path: Path, text: str) -> OSError | None:
-    """Write ``text`` to ``path`` whole or not at all (a temporary file beside it, then a rename: a full
-    disk or a kill never leaves half a file where a reader looks); the error, or None. A device or
-    pipe is written directly, and so is a path that cannot be renamed onto (a bind mount)."""
+def write_whole(path: Path, data: str | bytes) -> OSError | None:
+    """Write ``data`` (text: UTF-8) to ``path`` whole or not at all (a temporary file beside it, then a
+    rename: a full disk, a kill or a failing writer never leaves half a file where a reader looks); the
+    error, or None. A device or pipe is written directly, and so is a path that cannot be renamed onto
+    (a bind mount)."""
+    raw = data.encode("utf-8") if isinstance(data, str) else data
     if path.exists() and not path.is_file():  # a device or pipe: never replace it by a file
         try:
-            path.write_text(text, encoding="utf-8")
+            path.write_bytes(raw)
         except OSError as e:
             return e
         return None
     tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        with open(tmp, "w", encoding="utf-8") as f:
-            f.write(text)
+        tmp.write_bytes(raw)
         os.replace(tmp, path)
     except OSError as e:
         try:
@@ -104,7 +105,7 @@ def write_whole(path: Path, text: str) -> OSError | None:
             pass
         # the rename may be impossible where the file itself is writable (a device, a bind mount)
         try:
-            path.write_text(text, encoding="utf-8")
+            path.write_bytes(raw)
         except OSError:
             return e
     return None

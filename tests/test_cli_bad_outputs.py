@@ -172,3 +172,23 @@ def test_an_option_given_dashes_as_its_value_is_a_usage_error(argv: list[str],
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert f"error: argument {argv[-1][:-3]}: expected one argument" in err and "internal error" not in err, err
+
+
+@pytest.mark.parametrize(("exit_code", "kept"), [(1, True), (0, False)])
+def test_graph_writes_dots_picture_only_once_dot_has_succeeded(tmp_path: Path, monkeypatch: pytest.MonkeyPatch,
+                                                               capsys: pytest.CaptureFixture[str], exit_code: int,
+                                                               kept: bool) -> None:
+    """dot was given the figure's path itself: one that failed after opening it left it truncated."""
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    # as Graphviz's: with -o FILE it opens (truncates) FILE first, else it writes to standard output
+    (bin_dir / "dot").write_text('#!/bin/sh\nout=/dev/stdout\nwhile [ $# -gt 0 ]; do [ "$1" = -o ] && out=$2; '
+                                 f'shift; done\ncat > /dev/null\nprintf NEWPNG > "$out"\nexit {exit_code}\n')
+    (bin_dir / "dot").chmod(0o755)
+    monkeypatch.setenv("PATH", f"{bin_dir}{os.pathsep}{os.environ['PATH']}")
+    mission = tmp_path / "m.yaml"
+    mission.write_text("mission: w\nsteps:\n  - wait: {seconds: 0.1}\n")
+    figure = tmp_path / "old.png"
+    figure.write_bytes(b"OLDPNG")
+    assert main(["graph", str(mission), "-o", str(figure)]) == (2 if kept else 0)
+    assert figure.read_bytes() == (b"OLDPNG" if kept else b"NEWPNG"), capsys.readouterr().err
