@@ -269,4 +269,4 @@ def register(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=cmd_sitl)
     p = sub.add_parser("stop", help="emergency stop: the robot of FILE lands now and disarms")
     p.add_argument("--robot", required=True, metavar="FILE", help="the robot connection file")
-    p.set_defaults(func=cmd_stop)
+    p.set_defaults(func=cmd_stop, takes_ctrl_c=True)  # a stop signal may come after LAND went: not "nothing ran"
