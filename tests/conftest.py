@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import tempfile
 import warnings
 from pathlib import Path
 from typing import Any
@@ -151,6 +152,16 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
         terminalreporter.write_line(f"fuzzer: {sum(_FUZZ_CASES)} cases checked")
 
 
+def _bytecode_for_subprocesses() -> None:
+    """With ``PYTHONDONTWRITEBYTECODE`` set (a clean clone on a machine that sets it), every ``mission``
+    process a test starts compiled the whole package again: about 9 s of the suite on 2 cores. The
+    test processes' children keep their bytecode in a cache of their own under the temporary folder
+    instead (``PYTHONPYCACHEPREFIX``), and write none into the tree."""
+    if os.environ.pop("PYTHONDONTWRITEBYTECODE", None) is not None:
+        os.environ.setdefault("PYTHONPYCACHEPREFIX",
+                              str(Path(tempfile.gettempdir()) / f"aerohumanoid-test-pycache-{os.getuid()}"))
+
+
 def _hear_ctrl_c() -> None:
     """A suite started in a script's background (``pytest &``) inherits an ignored Ctrl-C, and the runner
     keeps a stop signal the process ignores ignored (``nohup``): the tests that stop a run of their own
@@ -166,6 +177,7 @@ def pytest_configure(config: pytest.Config) -> None:
     socket path has at most 107 bytes, and a run's control socket lives under its test's tmp_path
     (tests/test_control.py); xdist's longer name took it past the limit."""
     _hear_ctrl_c()
+    _bytecode_for_subprocesses()
     worker = getattr(config, "workerinput", {}).get("workerid")
     basetemp = config.option.basetemp
     if worker and basetemp and Path(basetemp).name == f"popen-{worker}":
