@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import os
 import signal
-import tempfile
 import warnings
 from pathlib import Path
 from typing import Any
@@ -154,12 +153,11 @@ def pytest_terminal_summary(terminalreporter: pytest.TerminalReporter) -> None:
 
 def _bytecode_for_subprocesses() -> None:
     """With ``PYTHONDONTWRITEBYTECODE`` set (a clean clone on a machine that sets it), every ``mission``
-    process a test starts compiled the whole package again: about 9 s of the suite on 2 cores. The
-    test processes' children keep their bytecode in a cache of their own under the temporary folder
-    instead (``PYTHONPYCACHEPREFIX``), and write none into the tree."""
-    if os.environ.pop("PYTHONDONTWRITEBYTECODE", None) is not None:
-        os.environ.setdefault("PYTHONPYCACHEPREFIX",
-                              str(Path(tempfile.gettempdir()) / f"aerohumanoid-test-pycache-{os.getuid()}"))
+    process a test starts compiled the whole package again. The test processes' children write their
+    bytecode as Python does by default (``__pycache__``, ignored by git), so that the next one reads
+    it. (A ``PYTHONPYCACHEPREFIX`` of their own was slower: it hides the installed libraries' bytecode,
+    and numpy, scipy and matplotlib were compiled again.)"""
+    os.environ.pop("PYTHONDONTWRITEBYTECODE", None)
 
 
 def _hear_ctrl_c() -> None:
