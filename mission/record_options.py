@@ -13,6 +13,8 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from aerohumanoid.mission.argtypes import whole_number
+
 if TYPE_CHECKING:
     from aerohumanoid.mission.record import FoxglovePublisher
     from aerohumanoid.mission.runner import RunObserver
@@ -50,7 +52,8 @@ def add_run_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-record", action="store_true", help="write no MCAP record")
     p.add_argument("--no-images", action="store_true", help="leave the camera images out of the record")
     p.add_argument("--live", action="store_true", help="serve the run live to Foxglove (WebSocket, loopback)")
-    p.add_argument("--live-port", type=int, default=8765, metavar="PORT", help="port of --live (default 8765)")
+    p.add_argument("--live-port", type=whole_number(0, 65535), default=8765, metavar="PORT",
+                   help="port of --live (default 8765)")
 
 
 def build_observers(args: argparse.Namespace, log_path: Path) -> tuple[list[RunObserver], str | None]:

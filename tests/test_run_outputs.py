@@ -276,3 +276,10 @@ def test_gui_without_a_display_is_refused_before_anything_is_written(tmp_path, m
     log = tmp_path / "g.csv"
     assert main(["run", mission, "--gui", "--log", str(log), "--report", str(tmp_path / "g.json")]) == 2
     assert "--gui needs a display" in capsys.readouterr().err and not log.exists()
+
+
+@pytest.mark.parametrize("port", ["-1", "65536", "99999999999999999999"])
+def test_a_live_port_out_of_range_is_an_argument_error(tmp_path, mission, capsys, port):
+    """It was a raw 'number too small to fit in target type' from the socket (found by fuzzing)."""
+    assert main(["run", mission, "--live", "--live-port", port, *_outputs(tmp_path)]) == 2
+    assert "--live-port: must be between 0 and 65535" in capsys.readouterr().err
