@@ -29,10 +29,6 @@ if TYPE_CHECKING:
     from aerohumanoid.mission.compiler import CompiledMission
     from aerohumanoid.mission.outputs import StandardOutput
 
-EXIT_INTERRUPTED = 130
-"""Ctrl-C before the run (128 + SIGINT); SIGTERM's is 143 and SIGHUP's 129 (:func:`_stopped_before`)."""
-
-
 class _Interrupted(BaseException):
     """A stop signal before the run started (a BaseException: no ``except Exception`` swallows it)."""
 
@@ -80,7 +76,7 @@ def _runner_takes_ctrl_c() -> None:
     _check_interrupted()
     try:
         for sig in _STOP_TAKEN:  # those main took (an ignored one stays ignored)
-            signal.signal(sig, signal.default_int_handler if sig == signal.SIGINT else raise_as_interrupt)
+            signal.signal(sig, raise_as_interrupt)  # Ctrl-C's KeyboardInterrupt, or SIGTERM's
     except ValueError:  # not the main thread: signals are not ours to set
         pass
 
@@ -515,7 +511,7 @@ def main(argv: Sequence[str] | None = None, then_default: bool = False) -> int:
             _check_interrupted()  # the command ran to its end past a stop signal the interpreter lost
         return code
     except BaseException as e:
-        if isinstance(e, KeyboardInterrupt):  # a command's own, once it had run (its outputs are written)
+        if isinstance(e, KeyboardInterrupt):  # a command's own (the runner, the sweep, or after either)
             from aerohumanoid.mission.signals import what_stopped
 
             _err(what_stopped(e).removesuffix(" (Ctrl-C)"))
@@ -568,11 +564,6 @@ def _command(argv: Sequence[str] | None, out: StandardOutput) -> int:
         code = int(args.func(args) or 0)
         sys.stdout.flush()  # what is still buffered fails here, not in the interpreter's flush at exit
         return code
-    except KeyboardInterrupt as e:
-        from aerohumanoid.mission.signals import what_stopped
-
-        _err(what_stopped(e).removesuffix(" (Ctrl-C)"))
-        return 1
     except MissionError as e:
         print(e, file=sys.stderr)
         return 2

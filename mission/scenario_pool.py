@@ -24,7 +24,7 @@ from types import TracebackType
 from typing import Any
 
 from aerohumanoid.mission.signals import held, raise_as_interrupt, stop_message
-from aerohumanoid.mission.takeover import STOP_SIGNALS
+from aerohumanoid.mission.takeover import signal_numbers
 
 WORKER_GRACE = 10.0
 """s a stopped command's workers have to end their runs (abort, fallback, report) and exit."""
@@ -162,7 +162,7 @@ def _worker_start(parent: int) -> None:
         ctypes.CDLL(None).prctl(1, signal.SIGTERM, 0, 0, 0)  # PR_SET_PDEATHSIG: SIGTERM when the command dies
         if os.getppid() != parent:  # it had died already
             os.kill(os.getpid(), signal.SIGTERM)
-    for sig in (getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n)):
+    for sig in signal_numbers():
         signal.signal(sig, _on_stop)
 
 

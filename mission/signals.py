@@ -11,9 +11,6 @@ from typing import Any
 
 from aerohumanoid.mission import takeover
 
-STOP_SIGNALS = tuple(n for n in takeover.STOP_SIGNALS if n != "SIGINT")
-"""Signals that stop a run like Ctrl-C."""
-
 _pending: list[int] = []
 
 received = 0
@@ -58,8 +55,8 @@ def _raise_pending() -> None:
         raise _interrupt(signum)
 
 
-_held: dict[int, Any] = {}
-"""Each signal :func:`hold` took → the handler :func:`release` gives it (its KeyboardInterrupt)."""
+_held: set[int] = set()
+"""The signals :func:`hold` took; :func:`release` gives each :func:`raise_as_interrupt`."""
 
 
 def hold() -> None:
@@ -70,10 +67,10 @@ def hold() -> None:
     (SIGTERM's default action: the process killed; the CLI's own before the run: "nothing ran")."""
     if _main_thread():
         _pending.clear()
-        for sig in _stop_signals(signal.SIGINT):
-            if (handler := signal.getsignal(sig)) is not signal.SIG_IGN and handler is not _remember:
+        for sig in takeover.heeded():
+            if signal.getsignal(sig) is not _remember:
                 signal.signal(sig, _remember)
-                _held[sig] = signal.default_int_handler if sig == signal.SIGINT else raise_as_interrupt
+                _held.add(sig)
 
 
 def release(quietly: bool = False) -> None:
@@ -82,7 +79,8 @@ def release(quietly: bool = False) -> None:
     another's by now (the runner's) stays held."""
     if _main_thread():
         for sig in [s for s in _held if signal.getsignal(s) is _remember]:
-            signal.signal(sig, _held.pop(sig))
+            signal.signal(sig, raise_as_interrupt)
+            _held.discard(sig)
     if quietly:
         _pending.clear()
     _raise_pending()
@@ -95,7 +93,7 @@ def held() -> Iterator[None]:
     if not _main_thread():
         yield
         return
-    old = {sig: signal.signal(sig, _remember) for sig in _stop_signals(signal.SIGINT)}
+    old = {sig: signal.signal(sig, _remember) for sig in takeover.signal_numbers()}
     _pending.extend(_untaken)  # one the gate kept after the run's last tick (Gate): raised after the block
     _untaken.clear()
     try:
@@ -105,10 +103,6 @@ def held() -> Iterator[None]:
             signal.signal(sig, handler)
         _pending[:] = [s for s in _pending if old[s] is not signal.SIG_IGN]  # ignored stays ignored
     _raise_pending()
-
-
-def _stop_signals(*extra: int) -> list[int]:
-    return [*extra, *(getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n))]
 
 
 _untaken: list[int] = []
@@ -203,8 +197,7 @@ def stop_signals(gated: bool = False) -> Iterator[Gate]:
 
     _untaken.clear()
     GATE.shut = gated
-    old = {sig: signal.signal(sig, stop) for sig in _stop_signals(signal.SIGINT)
-           if signal.getsignal(sig) is not signal.SIG_IGN}
+    old = {sig: signal.signal(sig, stop) for sig in takeover.heeded()}
     hook = sys.unraisablehook
     sys.unraisablehook = dropping(KeyboardInterrupt, hook)
     ended = False

@@ -12,6 +12,17 @@ STOP_SIGNALS = ("SIGINT", "SIGTERM", "SIGHUP")
 """The signals that stop a command or its run: Ctrl-C, and those that act like it."""
 
 
+def signal_numbers() -> list[int]:
+    """The stop signals this platform has, as numbers."""
+    return [getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n)]
+
+
+def heeded() -> list[int]:
+    """The stop signals the process does not ignore (``nohup``'s SIGHUP, a script's background job's
+    Ctrl-C stay ignored by whatever takes the others)."""
+    return [sig for sig in signal_numbers() if signal.getsignal(sig) is not signal.SIG_IGN]
+
+
 def before_run(signum: int) -> str:
     """The line that says a stop signal ended the command before its run started."""
     what = "interrupted" if signum == signal.SIGINT else f"stopped by {signal.Signals(signum).name}"
@@ -19,17 +30,16 @@ def before_run(signum: int) -> str:
 
 
 def take(handler: object) -> dict[int, object]:
-    """Give each stop signal the process does not ignore ``handler`` (``nohup``'s SIGHUP, a script's
-    background job's Ctrl-C stay ignored); each taken → its handler before. Nothing off the main thread
+    """Give each stop signal the process does not ignore (:func:`heeded`) ``handler``; each taken → its
+    handler before. Nothing off the main thread
     or in a worker multiprocessing spawned (it imports the parent's main module again: mission/entry.py,
     or the console script that imports it), whose signals are its pool's."""
     taken: dict[int, object] = {}
     if "multiprocessing.spawn" in sys.modules:
         return taken
     try:
-        for sig in (getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n)):
-            if signal.getsignal(sig) is not signal.SIG_IGN:
-                taken[sig] = signal.signal(sig, handler)  # type: ignore[arg-type]
+        for sig in heeded():
+            taken[sig] = signal.signal(sig, handler)  # type: ignore[arg-type]
     except ValueError:  # not the main thread: not the console script
         pass
     return taken

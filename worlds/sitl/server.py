@@ -25,6 +25,7 @@ from typing import Any, TypeVar
 import yaml
 
 from aerohumanoid.control.params import load_robot_params
+from aerohumanoid.mission.takeover import heeded
 from aerohumanoid.robot.config import Safety
 from aerohumanoid.robot.wire import FLIGHT_NAMES, FLIGHT_UNIT_SYSID, RUNNER_SYSID
 from aerohumanoid.worlds.sitl.channel import ROBOT_BODY, ChannelServer, servo_names, tracked_bodies
@@ -134,14 +135,6 @@ def _close_all(parts: list[Any]) -> None:
             pass
 
 
-def _stop_signals() -> list[int]:
-    """What ends serving: Ctrl-C, SIGTERM and a hangup, but one the process ignores (``nohup``'s)."""
-    from aerohumanoid.mission.takeover import STOP_SIGNALS
-
-    sigs = [getattr(signal, n) for n in STOP_SIGNALS if hasattr(signal, n)]
-    return [s for s in sigs if signal.getsignal(s) is not signal.SIG_IGN]
-
-
 def serve(opts: SitlOptions) -> int:
     """Run the SITL until a signal (or ``opts.duration``); returns the exit code. Raises
     :class:`SitlRefused` if it cannot start, before the profile or the truth is written.
@@ -194,7 +187,7 @@ def serve(opts: SitlOptions) -> int:
         _close_all(parts)
         raise
     stop = _Stop()
-    old = {s: signal.signal(s, stop) for s in _stop_signals()}
+    old = {s: signal.signal(s, stop) for s in heeded()}  # Ctrl-C, SIGTERM, a hangup; not nohup's
     sel = selectors.DefaultSelector()
     sel.register(mav.sock, selectors.EVENT_READ)
     print(f"sitl: world '{opts.world}', MAVLink udp:{mav.address[0]}:{mav.address[1]}, "
