@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 import stub_robot
 from lost_signal import LostInterrupt
+from signal_child import signal_after
 from stub_robot import StubRobot
 
 import aerohumanoid.worlds
@@ -244,24 +245,9 @@ def test_validate_refuses_devices_and_directories(tmp_path, capsys):
 
 # ---- Ctrl-C before the run: exit 130, one line, no traceback -----------------------------------
 
-_CHILD = ("import sys, aerohumanoid.mission.entry as entry\n"
-          "sys.stdout.write('ready\\n'); sys.stdout.flush()\n"
-          "sys.argv = ['mission', *sys.argv[1:]]\n"
-          "sys.exit(entry.main())\n")
-
-
 def _interrupt_after(delay: float, *argv: str) -> subprocess.CompletedProcess:
     """Start the console script's module, wait until it is imported, Ctrl-C it ``delay`` s later."""
-    import signal
-    import time
-
-    p = subprocess.Popen([sys.executable, "-c", _CHILD, *argv], stdout=subprocess.PIPE,
-                         stderr=subprocess.PIPE, text=True)
-    assert p.stdout is not None and p.stdout.readline() == "ready\n"
-    time.sleep(delay)
-    p.send_signal(signal.SIGINT)
-    out, err = p.communicate(timeout=60)
-    return subprocess.CompletedProcess(p.args, p.returncode, out, err)
+    return signal_after(signal.SIGINT, delay, *argv)
 
 
 @pytest.mark.parametrize("delay", [0.0, 0.02, 0.05, 0.1, 0.2, 0.35])

@@ -6,36 +6,16 @@ from __future__ import annotations
 import json
 import os
 import signal
-import subprocess
-import sys
 import time
 from pathlib import Path
 
 import pytest
+from signal_child import signal_after
 
 from aerohumanoid.mission.cli import main
 
 MISSIONS = Path(__file__).parent.parent / "missions"
 FIX = Path(__file__).parent / "fixtures"
-
-_CHILD = ("import signal, sys\n"
-          "if sys.argv[1] == 'ignore-hup': signal.signal(signal.SIGHUP, signal.SIG_IGN)  # nohup's\n"
-          "import aerohumanoid.mission.entry as entry\n"
-          "sys.stdout.write('ready\\n'); sys.stdout.flush()\n"
-          "sys.argv = ['mission', *sys.argv[2:]]\n"
-          "sys.exit(entry.main())\n")
-
-
-def _signal_after(sig: int, delay: float, *argv: str, ignore_hup: bool = False) -> subprocess.CompletedProcess:
-    """Start the console script's module, wait until it is imported, send ``sig`` ``delay`` s later."""
-    p = subprocess.Popen([sys.executable, "-c", _CHILD, "ignore-hup" if ignore_hup else "-", *argv],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
-    assert p.stdout is not None and p.stdout.readline() == "ready\n"
-    time.sleep(delay)
-    p.send_signal(sig)
-    out, err = p.communicate(timeout=60)
-    return subprocess.CompletedProcess(p.args, p.returncode, out, err)
-
 
 def _files() -> list[str]:
     return sorted(str(p) for p in MISSIONS.glob("*.yaml"))
@@ -45,7 +25,7 @@ def _files() -> list[str]:
                                             (signal.SIGHUP, 0.05)])
 def test_a_stop_signal_while_importing_parsing_or_checking_ends_the_command_with_one_line(sig, delay):
     files = _files()
-    r = _signal_after(sig, delay, "validate", *files)
+    r = signal_after(sig, delay, "validate", *files)
     assert "Traceback" not in r.stderr and "KeyboardInterrupt" not in r.stderr, r.stderr
     finished = r.stdout.count(": ok (") == len(files)
     # it had finished already: exit 0, or killed as the interpreter tore down its handlers
@@ -58,7 +38,7 @@ def test_a_stop_signal_while_importing_parsing_or_checking_ends_the_command_with
 def test_a_hangup_the_process_ignores_stays_ignored_before_the_run():
     """``nohup mission validate ...``: the hangup changes nothing, every file is checked."""
     files = _files()
-    r = _signal_after(signal.SIGHUP, 0.05, "validate", *files, ignore_hup=True)
+    r = signal_after(signal.SIGHUP, 0.05, "validate", *files, ignore_hup=True)
     assert r.returncode == 0, (r.returncode, r.stderr)
     assert r.stdout.count(": ok (") == len(files)
 
@@ -70,7 +50,7 @@ def test_sigterm_before_the_runner_starts_writes_nothing(tmp_path):
     codes = set()
     for delay in (0.0, 0.3):
         log, rep = tmp_path / f"l{delay}.csv", tmp_path / f"r{delay}.json"
-        r = _signal_after(signal.SIGTERM, delay, "run", str(mission), "--log", str(log), "--report", str(rep),
+        r = signal_after(signal.SIGTERM, delay, "run", str(mission), "--log", str(log), "--report", str(rep),
                           "--no-record")
         assert "Traceback" not in r.stderr, r.stderr
         assert r.returncode in (1, 143), r.stderr
